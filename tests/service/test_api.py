@@ -2,7 +2,6 @@
 
 import json
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -12,39 +11,7 @@ import pytest
 
 from doe.analysis import analyze_table
 from tests.conftest import SEED
-
-STANDIN = "tests.service.standin:simulate"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start_server(tmp_path, *extra, env=None):
-    port = free_port()
-    log_path = tmp_path / f"server-{port}.log"
-    log = log_path.open("wb")
-    process = subprocess.Popen(
-        [sys.executable, "-m", "service.cli", "serve", "--port", str(port), "--database",
-         f"sqlite:///{tmp_path / 'api.sqlite3'}", "--workers", "2", "--simulator", STANDIN,
-         *extra],
-        env={**os.environ, "BONDCAL_STANDIN_DELAY_S": "0.05", **(env or {})},
-        stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"{base}/health", timeout=1).status_code == 200:
-                return process, base
-        except httpx.HTTPError:
-            pass
-        if process.poll() is not None:
-            raise AssertionError(log_path.read_text())
-        time.sleep(0.2)
-    process.kill()
-    raise AssertionError("server did not become healthy")
+from tests.service.server import STUDY, free_port, start_server, wait_done
 
 
 @pytest.fixture(scope="module")
@@ -53,23 +20,6 @@ def server(tmp_path_factory):
     yield base
     process.terminate()
     process.wait(timeout=30)
-
-
-STUDY = {"name": "stem", "factors": [
-    {"name": "A", "unit": "N/m^3", "low": 5.81e11, "high": 9.81e11},
-    {"name": "B", "unit": "N/m^3", "low": 5.71e10, "high": 9.71e10},
-    {"name": "C", "unit": "Pa", "low": 1.88e8, "high": 3.10e8},
-    {"name": "H", "unit": "Pa", "low": 5.4e5, "high": 2.8e6, "scale": "log10"}]}
-
-
-def wait_done(base, design_id, timeout_s=60):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        design = httpx.get(f"{base}/api/v1/designs/{design_id}").json()
-        if design["finished_fraction"] == 1.0:
-            return design
-        time.sleep(0.2)
-    raise AssertionError(f"design {design_id} did not finish: {design}")
 
 
 def test_a_box_behnken_design_runs_on_the_pool_and_is_analysed(server):
@@ -182,6 +132,52 @@ def test_oversized_bodies_are_refused(server):
     response = httpx.post(f"{server}/api/v1/studies", content=b"x" * (17 * 1024 * 1024),
                           headers={"content-type": "application/json"})
     assert response.status_code == 413
+
+
+def chunks(head: bytes, size: int, tail: bytes = b""):
+    """``head``, then spaces up to ``size`` bytes, then ``tail``, in 64 KiB chunks."""
+    yield head
+    left = size - len(head) - len(tail)
+    while left > 0:
+        yield b" " * min(left, 65536)
+        left -= 65536
+    yield tail
+
+
+def test_chunked_bodies_without_content_length_are_counted_against_the_limit(server):
+    before = count_studies(server)
+    study = json.dumps({**STUDY, "name": "chunked"}).encode()
+    small = httpx.post(f"{server}/api/v1/studies", content=chunks(study, 1024),
+                       headers={"content-type": "application/json"})
+    assert "content-length" not in small.request.headers
+    assert small.status_code == 201, small.text
+    huge = {**STUDY, "name": "chunked-huge"}
+    head = json.dumps(huge).encode()[:-1] + b', "material": {"pad": "'
+    response = httpx.post(f"{server}/api/v1/studies",
+                          content=chunks(head, 17 * 1024 * 1024, b'"}}'),
+                          headers={"content-type": "application/json"}, timeout=60)
+    assert response.request.headers["transfer-encoding"] == "chunked"
+    assert response.status_code == 413, response.text
+    assert response.headers["content-type"] == "application/problem+json"
+    assert response.json()["title"] == "Content Too Large"
+    names = [s["name"] for s in httpx.get(f"{server}/api/v1/studies",
+                                          params={"limit": 500}).json()["items"]]
+    assert count_studies(server) == before + 1 and "chunked-huge" not in names
+
+
+def test_chunked_results_upload_over_the_limit_stores_nothing(server):
+    study_id = httpx.post(f"{server}/api/v1/studies",
+                          json={**STUDY, "name": "chunked-csv"}).json()["id"]
+    design = httpx.post(f"{server}/api/v1/studies/{study_id}/designs",
+                        json={"kind": "plackett-burman", "external": True}).json()
+    runs = httpx.get(f"{server}/api/v1/designs/{design['id']}/runs").json()["items"]
+    sheet = ("run_id,Fb_N\n" + "".join(f"{r['id']},600\n" for r in runs)).encode()
+    response = httpx.post(f"{server}/api/v1/designs/{design['id']}/results",
+                          content=chunks(sheet, 17 * 1024 * 1024, b"\n"), timeout=60)
+    assert response.status_code == 413, response.text
+    assert response.headers["content-type"] == "application/problem+json"
+    assert httpx.get(f"{server}/api/v1/designs/{design['id']}").json()["counts"] == \
+        {"queued": 8}
 
 
 def test_bearer_token_guards_everything_but_health(tmp_path):

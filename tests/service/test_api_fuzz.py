@@ -10,7 +10,7 @@ its own.
 import schemathesis
 from hypothesis import HealthCheck, given, settings
 
-from tests.service.test_api import start_server
+from tests.service.server import start_server
 
 MAX_EXAMPLES = 30
 
