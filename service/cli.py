@@ -1,4 +1,5 @@
-"""The ``bondcal`` command line: ``analyze``, ``optimize`` and ``demo``."""
+"""The ``bondcal`` command line: statistics (``analyze``, ``optimize``, ``demo``), the service
+(``serve``, ``watch``, ``submit``) and the DEM engine (``simulate``, ``bench dem``)."""
 
 from __future__ import annotations
 
@@ -13,10 +14,11 @@ import pandas as pd
 from doe.analysis import DESIGN_KINDS, MODELS, analyze_table, optimize_table
 from doe.dataset import block_labels, numeric_table, split_columns
 from doe.errors import DataError, DoeError
+from service import cli_dem
 from service.tables import read_levels, read_raw_csv
 
 EXIT_BAD_INPUT = 2
-DEFAULT_SIMULATOR = "dem_core.simulate:simulate"
+DEFAULT_SIMULATOR = "service.dem_simulator:simulate"
 DEFAULT_URL = "http://127.0.0.1:8000"
 
 
@@ -362,6 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                              "finishes")
     client(submit)
     submit.set_defaults(handler=cmd_submit)
+    cli_dem.add_commands(sub)
     return parser
 
 

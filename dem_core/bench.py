@@ -1,0 +1,156 @@
+"""``bondcal bench dem``: the engine's speed and memory, side by side with peer codes.
+
+Problems (the peer inputs under ``bench/`` build the same scenes; ``bench/problems.json``):
+
+* ``bonded``: the standard bonded three-point-bending specimen at "paper" fidelity (the
+  seed's 1 mm / 0.5 mm spheres), full time steps (bonds, contacts, walls, integration);
+* ``beam``: the peers' bonded lattice beam (100 × 10 × 10 spheres, 27,900 bonds);
+* ``granular``: 10,000 Hertz–Mindlin spheres settling in a box (20 × 20 × 25 lattice).
+
+Each figure is the median of three timed repeats, measured in one process on 1 and 2
+threads; ``warm_start_s`` is a fresh process importing dem_core and stepping a scene with
+the JIT cache warm.
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import time
+
+import numba
+import numpy as np
+
+from dem_core.scene import BondParameters, ContactLaw, Material, Scene
+from dem_core.simulate import build_scene, spec_for
+
+REPEATS = 3
+
+
+def lattice(counts, spacing, first):
+    """Simple-cubic lattice sites, x index fastest."""
+    nx, ny, nz = counts
+    k, j, i = np.meshgrid(range(nz), range(ny), range(nx), indexing="ij")
+    return np.column_stack([i.ravel(), j.ravel(), k.ravel()]) * spacing + np.asarray(first)
+
+
+def granular_scene() -> Scene:
+    """The ``granular`` peer problem."""
+    scene = Scene(gravity_m_s2=(0, 0, -9.81), skin_m=1e-4)
+    m = scene.add_material(Material("grain", 1e7, 0.3, 2500))
+    law = ContactLaw(0.5, 0.5)
+    scene.set_contact_law(m, m, law)
+    scene.add_particles(lattice((20, 20, 25), 1e-3, (0.5e-3,) * 3), 0.5e-3, m)
+    for point, normal in (([0, 0, 0], [1, 0, 0]), ([20e-3, 0, 0], [-1, 0, 0]),
+                          ([0, 0, 0], [0, 1, 0]), ([0, 20e-3, 0], [0, -1, 0]),
+                          ([0, 0, 0], [0, 0, 1])):
+        scene.add_plane(point, normal, material=Material("wall", 1e7, 0.3, 2500), law=law)
+    scene.prepare(time_step_s=2e-6)
+    return scene
+
+
+def beam_scene() -> Scene:
+    """The ``bonded_beam`` peer problem."""
+    scene = Scene(skin_m=1e-4)
+    m = scene.add_material(Material("beam", 1e8, 0.3, 1000))
+    sites = lattice((100, 10, 10), 1e-3, (0.5e-3,) * 3)
+    scene.add_particles(sites, 0.5e-3, m)
+    scene.set_bond_parameters(m, m, BondParameters(1e10, 4e9, 1e7, 1e7))
+    scene.form_bonds(contact_radius_ratio=1.0 + 1e-6)
+    index = np.rint((sites - 0.5e-3) / 1e-3).astype(int)
+    fixed = (index[:, 2] == 0) & np.isin(index[:, 0], (0, 99))
+    loaded = (index[:, 2] == 9) & np.isin(index[:, 0], (49, 50))
+    scene.prescribe(np.flatnonzero(fixed), [0, 0, 0])
+    scene.prescribe(np.flatnonzero(loaded), [0, 0, -0.01])
+    scene.prepare(time_step_s=5e-7)
+    return scene
+
+
+def bending_scene() -> Scene:
+    """The standard bonded bending specimen at "paper" fidelity, ready to step."""
+    scene, _, _ = build_scene(spec_for("three-point-bending", "paper"))
+    scene.prepare()
+    return scene
+
+
+def _rate(scene: Scene, steps: int, items: int, threads: int) -> float:
+    numba.set_num_threads(threads)
+    scene.run(max(1, steps // 10))
+    times = []
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        scene.run(steps)
+        times.append(time.perf_counter() - start)
+    return items * steps / statistics.median(times)
+
+
+def warm_start_s() -> float:
+    """Seconds for a fresh process to import dem_core, build, prepare and step a scene."""
+    code = ("import time; t = time.perf_counter(); "
+            "from dem_core.bench import beam_scene; s = beam_scene(); s.run(10); "
+            "print(time.perf_counter() - t)")
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                         text=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def run_bench(with_peers: bool = True) -> dict:
+    """All figures of ``bondcal bench dem`` (see the module docstring)."""
+    threads = numba.config.NUMBA_NUM_THREADS
+    result: dict = {"threads_available": threads}
+    bending = bending_scene()
+    result["bonded"] = {
+        "particles": bending.n_particles, "bonds": bending.n_bonds,
+        "time_step_s": bending.time_step_s,
+        "bond_updates_per_s_1t": _rate(bending, 200, bending.n_bonds, 1),
+        "bond_updates_per_s_2t": _rate(bending, 200, bending.n_bonds, min(2, threads)),
+    }
+    result["memory_bytes_per_particle"] = bending.memory_bytes() / bending.n_particles
+    beam = beam_scene()
+    result["beam"] = {"bonds": beam.n_bonds,
+                      "bond_updates_per_s_1t": _rate(beam, 400, beam.n_bonds, 1)}
+    granular = granular_scene()
+    result["granular"] = {"particles": granular.n_particles,
+                          "particle_steps_per_s_1t": _rate(granular, 400,
+                                                           granular.n_particles, 1),
+                          "particle_steps_per_s_2t": _rate(granular, 400,
+                                                           granular.n_particles,
+                                                           min(2, threads))}
+    numba.set_num_threads(threads)
+    result["warm_start_s"] = warm_start_s()
+    result["peers"] = _peers() if with_peers else {}
+    return result
+
+
+def _peers() -> dict:
+    """Peer figures on the same problems, measured now, where the peers are installed."""
+    try:
+        from benchmarks.peers import run_peers
+    except ImportError:
+        return {}
+    return run_peers()
+
+
+def print_bench(result: dict) -> None:
+    """Human-readable figures with ratios to the peers."""
+    b, g, beam = result["bonded"], result["granular"], result["beam"]
+    print(f"bonded bending specimen ({b['particles']} spheres, {b['bonds']} bonds): "
+          f"{b['bond_updates_per_s_1t']:.3g} bond-updates/s on 1 thread, "
+          f"{b['bond_updates_per_s_2t']:.3g} on 2 "
+          f"({b['bond_updates_per_s_2t'] / b['bond_updates_per_s_1t']:.2f}×)")
+    print(f"bonded lattice beam ({beam['bonds']} bonds): "
+          f"{beam['bond_updates_per_s_1t']:.3g} bond-updates/s on 1 thread")
+    print(f"granular packing ({g['particles']} spheres): "
+          f"{g['particle_steps_per_s_1t']:.3g} particle-steps/s on 1 thread, "
+          f"{g['particle_steps_per_s_2t']:.3g} on 2")
+    print(f"memory: {result['memory_bytes_per_particle']:.0f} bytes per particle; "
+          f"warm start {result['warm_start_s']:.2f} s")
+    for peer, problems in result.get("peers", {}).items():
+        for problem, figures in problems.items():
+            ours = (beam["bond_updates_per_s_1t"] if problem == "bonded_beam"
+                    else g["particle_steps_per_s_1t"])
+            theirs = figures.get("bond_updates_per_s") or figures.get("particle_steps_per_s")
+            if theirs:
+                print(f"{peer} {problem}: {theirs:.3g}/s; bondcal is {ours / theirs:.2f}× it")

@@ -1,0 +1,45 @@
+"""Small 3-vector helpers on scalars, inlined into the kernels."""
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True, nogil=True, inline="always")
+def cross(ax, ay, az, bx, by, bz):
+    """a × b."""
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@njit(cache=True, nogil=True, inline="always")
+def rotate_between(nx0, ny0, nz0, nx1, ny1, nz1, vx, vy, vz):
+    """Rotate v by the rotation that takes unit n0 onto unit n1 (Rodrigues, no division by sin).
+
+    v' = v·c + k × v + k (k·v)/(1 + c) with k = n0 × n1 and c = n0·n1.
+    """
+    kx, ky, kz = cross(nx0, ny0, nz0, nx1, ny1, nz1)
+    c = nx0 * nx1 + ny0 * ny1 + nz0 * nz1
+    if c <= -0.999999:
+        return vx, vy, vz
+    wx, wy, wz = cross(kx, ky, kz, vx, vy, vz)
+    f = (kx * vx + ky * vy + kz * vz) / (1.0 + c)
+    return vx * c + wx + kx * f, vy * c + wy + ky * f, vz * c + wz + kz * f
+
+
+@njit(cache=True, nogil=True, inline="always")
+def rotate_about(nx, ny, nz, angle, vx, vy, vz):
+    """Rotate v about unit axis n by ``angle`` (a per-step spin, |angle| ≪ 1).
+
+    Uses the unit quaternion (1, n·angle/2)/√(1 + angle²/4): an exact rotation by
+    2·atan(angle/2) = angle − angle³/12 + …, without trigonometric calls.
+    """
+    if angle == 0.0:
+        return vx, vy, vz
+    h = 0.5 * angle
+    w = 1.0 / math.sqrt(1.0 + h * h)
+    ux = nx * h * w
+    uy = ny * h * w
+    uz = nz * h * w
+    tx, ty, tz = cross(ux, uy, uz, vx, vy, vz)
+    sx, sy, sz = cross(ux, uy, uz, tx, ty, tz)
+    return vx + 2.0 * (w * tx + sx), vy + 2.0 * (w * ty + sy), vz + 2.0 * (w * tz + sz)
