@@ -365,7 +365,8 @@ class Scene:
                        self._options, self._wall_step, self._group_step)
         self.reset_sums()
         self._start_positions = self.positions_m.copy()
-        self._energy_reference_j = self.kinetic_energy_j() + self.bond_energy_j()
+        self._energy_reference_j = (self.kinetic_energy_j() + self.bond_energy_j()
+                                    + self.contact_energy_j())
         return self.time_step_s
 
     def _law(self, a: int, b: int) -> ContactLaw:
@@ -526,8 +527,8 @@ class Scene:
                 self._rebuild_pairs()
 
     def energy_input_j(self) -> float:
-        """Energy put into the scene since prepare(): the initial kinetic and bond energy,
-        the work of walls and grips, and that of gravity and external forces."""
+        """Energy put into the scene since prepare(): the initial kinetic, bond and contact
+        energy, the work of walls and grips, and that of gravity and external forces."""
         body = self.external_force_n + self.mass_kg[:, None] * self.gravity_m_s2
         free = self.group < 0
         moved = self.positions_m[free] - self._start_positions[free]
@@ -592,6 +593,17 @@ class Scene:
             self.bond_i, self.bond_j, self.bond_kind, self.bond_intact, self.bond_length_m,
             self.bond_radius_m, self.bond_shear_force_n, self.bond_bending_moment_n_m,
             self.bond_twisting_moment_n_m, self.bond_table, self.positions_m))
+
+    def contact_energy_j(self) -> float:
+        """Elastic energy of the overlapping particle pairs, Σ 8/15 E* √R* δ^{5/2}."""
+        i, j = self._pair_i, self._pair_j
+        overlap = self.radius_m[i] + self.radius_m[j] - np.linalg.norm(
+            self.positions_m[j] - self.positions_m[i], axis=1)
+        touching = overlap > 0
+        i, j, overlap = i[touching], j[touching], overlap[touching]
+        rstar = self.radius_m[i] * self.radius_m[j] / (self.radius_m[i] + self.radius_m[j])
+        estar = self._estar[self.material[i], self.material[j]]
+        return float(np.sum(8.0 / 15.0 * estar * np.sqrt(rstar) * overlap**2.5))
 
     def bond_normal_force_n(self) -> np.ndarray:
         """Scalar normal force of each bond, compression positive (0 once broken)."""

@@ -24,7 +24,7 @@ from dem_core.errors import InvalidSpecError
 from dem_core.kernels.neighbors import build_pairs
 from dem_core.kernels.packing import confine, push_apart
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 GROWTH_START = 0.8
 MAX_ROUNDS = 20
 CORE = 0
@@ -194,5 +194,16 @@ def generate(spec: SpecimenSpec, max_sweeps: int = 600) -> Packing:
             break
         keep = _without_worst_overlaps(pos, radius)
         pos, radius, layer = np.ascontiguousarray(pos[keep]), radius[keep], layer[keep]
+    order = spatial_order(pos, 2.0 * float(radius.max()))
+    pos, radius, layer = np.ascontiguousarray(pos[order]), radius[order], layer[order]
     solid = float(np.sum(4 / 3 * np.pi * radius**3) / (math.pi * outer**2 * spec.length_m))
     return Packing(spec, pos, radius, layer, solid, float(worst))
+
+
+def spatial_order(pos: np.ndarray, cell_m: float) -> np.ndarray:
+    """An order that keeps neighbours close in memory: by cell along x, then y, then z.
+
+    Bond and contact loops then touch nearby array entries, which the caches reward.
+    """
+    cells = np.floor((pos - pos.min(axis=0)) / cell_m).astype(np.int64)
+    return np.lexsort((pos[:, 0], cells[:, 2], cells[:, 1], cells[:, 0]))

@@ -21,11 +21,12 @@ from dem_core.kernels.vector import cross
 
 @njit(cache=True, nogil=True, inline="always")
 def hertz_mindlin(delta, rstar, estar, gstar, mstar, damping, mu, nx, ny, nz,
-                  vx, vy, vz, xi, k, dt):
+                  vx, vy, vz, hx, hy, hz, dt):
     """Force on particle 1 of a contact with normal n (from 1 to the contact point).
 
-    ``v`` is the relative contact-point velocity v₁ − v₂; ``xi[k]`` is updated in place.
-    Returns the force components and the magnitude of the total normal force.
+    ``v`` is the relative contact-point velocity v₁ − v₂, ``h`` the tangential history.
+    Returns the force components, the magnitude of the total normal force and the new
+    history (scalars only: no arrays cross the call).
     """
     root = math.sqrt(rstar * delta)
     sn = 2.0 * estar * root
@@ -35,9 +36,6 @@ def hertz_mindlin(delta, rstar, estar, gstar, mstar, damping, mu, nx, ny, nz,
     tx = vx - vn * nx
     ty = vy - vn * ny
     tz = vz - vn * nz
-    hx = xi[k, 0]
-    hy = xi[k, 1]
-    hz = xi[k, 2]
     old = math.sqrt(hx * hx + hy * hy + hz * hz)
     hn = hx * nx + hy * ny + hz * nz
     hx -= hn * nx
@@ -66,10 +64,7 @@ def hertz_mindlin(delta, rstar, estar, gstar, mstar, damping, mu, nx, ny, nz,
         hx = -ftx / st
         hy = -fty / st
         hz = -ftz / st
-    xi[k, 0] = hx
-    xi[k, 1] = hy
-    xi[k, 2] = hz
-    return ftx - fn * nx, fty - fn * ny, ftz - fn * nz, abs(fn)
+    return ftx - fn * nx, fty - fn * ny, ftz - fn * nz, abs(fn), hx, hy, hz
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -82,122 +77,145 @@ def rolling_torque(mu_roll, fn, rstar, wx, wy, wz):
     return s * wx, s * wy, s * wz
 
 
-@njit(cache=True, nogil=True, inline="always")
-def pair_contact(k, i, j, pos, vel, omega, radius, mass, material, estar, gstar, damping,
-                 friction, rolling, xi, force, torque, dt):
-    """Hertz–Mindlin between particles i and j (pair k); adds forces and torques to both."""
-    dx = pos[j, 0] - pos[i, 0]
-    dy = pos[j, 1] - pos[i, 1]
-    dz = pos[j, 2] - pos[i, 2]
-    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-    ri = radius[i]
-    rj = radius[j]
-    delta = ri + rj - dist
-    if delta <= 0.0:
-        xi[k, 0] = 0.0
-        xi[k, 1] = 0.0
-        xi[k, 2] = 0.0
-        return
-    nx = dx / dist
-    ny = dy / dist
-    nz = dz / dist
-    a1 = ri - 0.5 * delta
-    a2 = rj - 0.5 * delta
-    w1x, w1y, w1z = cross(omega[i, 0], omega[i, 1], omega[i, 2], a1 * nx, a1 * ny, a1 * nz)
-    w2x, w2y, w2z = cross(omega[j, 0], omega[j, 1], omega[j, 2], -a2 * nx, -a2 * ny, -a2 * nz)
-    vx = vel[i, 0] + w1x - vel[j, 0] - w2x
-    vy = vel[i, 1] + w1y - vel[j, 1] - w2y
-    vz = vel[i, 2] + w1z - vel[j, 2] - w2z
-    mi = material[i]
-    mj = material[j]
-    rstar = ri * rj / (ri + rj)
-    mstar = mass[i] * mass[j] / (mass[i] + mass[j])
-    fx, fy, fz, fn = hertz_mindlin(delta, rstar, estar[mi, mj], gstar[mi, mj], mstar,
-                                   damping[mi, mj], friction[mi, mj], nx, ny, nz,
-                                   vx, vy, vz, xi, k, dt)
-    t1x, t1y, t1z = cross(a1 * nx, a1 * ny, a1 * nz, fx, fy, fz)
-    t2x, t2y, t2z = cross(a2 * nx, a2 * ny, a2 * nz, fx, fy, fz)
-    rx, ry, rz = rolling_torque(rolling[mi, mj], fn, rstar, omega[i, 0] - omega[j, 0],
-                                omega[i, 1] - omega[j, 1], omega[i, 2] - omega[j, 2])
-    force[i, 0] += fx
-    force[i, 1] += fy
-    force[i, 2] += fz
-    force[j, 0] -= fx
-    force[j, 1] -= fy
-    force[j, 2] -= fz
-    torque[i, 0] += t1x + rx
-    torque[i, 1] += t1y + ry
-    torque[i, 2] += t1z + rz
-    torque[j, 0] += t2x - rx
-    torque[j, 1] += t2y - ry
-    torque[j, 2] += t2z - rz
+@njit(cache=True, nogil=True)
+def pair_range(first, last, pair_i, pair_j, pos, vel, omega, radius, mass, material, estar,
+               gstar, damping, friction, rolling, xi, force, torque, dt):
+    """Hertz–Mindlin for pairs first..last−1; adds forces and torques to both spheres.
+
+    The loop lives here, not in a per-pair function, so the arrays cross one call per
+    range rather than one per pair.
+    """
+    for k in range(first, last):
+        i = pair_i[k]
+        j = pair_j[k]
+        dx = pos[j, 0] - pos[i, 0]
+        dy = pos[j, 1] - pos[i, 1]
+        dz = pos[j, 2] - pos[i, 2]
+        dist2 = dx * dx + dy * dy + dz * dz
+        ri = radius[i]
+        rj = radius[j]
+        if dist2 >= (ri + rj) * (ri + rj):
+            xi[k, 0] = 0.0
+            xi[k, 1] = 0.0
+            xi[k, 2] = 0.0
+            continue
+        dist = math.sqrt(dist2)
+        delta = ri + rj - dist
+        nx = dx / dist
+        ny = dy / dist
+        nz = dz / dist
+        a1 = ri - 0.5 * delta
+        a2 = rj - 0.5 * delta
+        w1x, w1y, w1z = cross(omega[i, 0], omega[i, 1], omega[i, 2], a1 * nx, a1 * ny, a1 * nz)
+        w2x, w2y, w2z = cross(omega[j, 0], omega[j, 1], omega[j, 2],
+                              -a2 * nx, -a2 * ny, -a2 * nz)
+        vx = vel[i, 0] + w1x - vel[j, 0] - w2x
+        vy = vel[i, 1] + w1y - vel[j, 1] - w2y
+        vz = vel[i, 2] + w1z - vel[j, 2] - w2z
+        mi = material[i]
+        mj = material[j]
+        rstar = ri * rj / (ri + rj)
+        mstar = mass[i] * mass[j] / (mass[i] + mass[j])
+        fx, fy, fz, fn, hx, hy, hz = hertz_mindlin(
+            delta, rstar, estar[mi, mj], gstar[mi, mj], mstar, damping[mi, mj],
+            friction[mi, mj], nx, ny, nz, vx, vy, vz, xi[k, 0], xi[k, 1], xi[k, 2], dt)
+        xi[k, 0] = hx
+        xi[k, 1] = hy
+        xi[k, 2] = hz
+        t1x, t1y, t1z = cross(a1 * nx, a1 * ny, a1 * nz, fx, fy, fz)
+        t2x, t2y, t2z = cross(a2 * nx, a2 * ny, a2 * nz, fx, fy, fz)
+        rx, ry, rz = rolling_torque(rolling[mi, mj], fn, rstar, omega[i, 0] - omega[j, 0],
+                                    omega[i, 1] - omega[j, 1], omega[i, 2] - omega[j, 2])
+        force[i, 0] += fx
+        force[i, 1] += fy
+        force[i, 2] += fz
+        force[j, 0] -= fx
+        force[j, 1] -= fy
+        force[j, 2] -= fz
+        torque[i, 0] += t1x + rx
+        torque[i, 1] += t1y + ry
+        torque[i, 2] += t1z + rz
+        torque[j, 0] += t2x - rx
+        torque[j, 1] += t2y - ry
+        torque[j, 2] += t2z - rz
 
 
 PLANE = 0
 CYLINDER = 1
 
 
-@njit(cache=True, nogil=True, inline="always")
-def wall_contact(i, w, kind, point, direction, wall_radius, wall_vel, pos, vel, omega,
-                 radius, mass, material, estar, gstar, damping, friction, rolling,
-                 xi, force, torque, dt):
-    """Hertz–Mindlin between particle i and wall w; returns the force on the particle.
+@njit(cache=True, nogil=True)
+def wall_range(first, last, kind, point, direction, wall_radius, wall_vel, pos, vel, omega,
+               radius, mass, material, estar, gstar, damping, friction, rolling,
+               xi, force, torque, dt, wall_force):
+    """Hertz–Mindlin between particles first..last−1 and every wall.
 
     A plane is a point and a unit normal pointing into the domain; a cylinder is a point,
     a unit axis and a radius, touched from outside. The history ``xi`` has one row per
     (particle, wall): row ``i * n_walls + w``. For a cylinder the effective radius is
     √(R · R·R_c/(R + R_c)), the mean of the two principal radii of the elliptic contact.
+    The force on each wall is added to ``wall_force``.
     """
-    ri = radius[i]
-    rx = pos[i, 0] - point[w, 0]
-    ry = pos[i, 1] - point[w, 1]
-    rz = pos[i, 2] - point[w, 2]
-    ax = direction[w, 0]
-    ay = direction[w, 1]
-    az = direction[w, 2]
-    along = rx * ax + ry * ay + rz * az
-    rstar = ri
-    if kind[w] == PLANE:
-        gap = along
-        ox = ax
-        oy = ay
-        oz = az
-    else:
-        px = rx - along * ax
-        py = ry - along * ay
-        pz = rz - along * az
-        dist = math.sqrt(px * px + py * py + pz * pz)
-        gap = dist - wall_radius[w]
-        ox = px / dist
-        oy = py / dist
-        oz = pz / dist
-        rstar = math.sqrt(ri * ri * wall_radius[w] / (ri + wall_radius[w]))
-    row = i * point.shape[0] + w
-    delta = ri - gap
-    if delta <= 0.0:
-        xi[row, 0] = 0.0
-        xi[row, 1] = 0.0
-        xi[row, 2] = 0.0
-        return 0.0, 0.0, 0.0
-    nx = -ox
-    ny = -oy
-    nz = -oz
-    a1 = ri - 0.5 * delta
-    w1x, w1y, w1z = cross(omega[i, 0], omega[i, 1], omega[i, 2], a1 * nx, a1 * ny, a1 * nz)
-    vx = vel[i, 0] + w1x - wall_vel[w, 0]
-    vy = vel[i, 1] + w1y - wall_vel[w, 1]
-    vz = vel[i, 2] + w1z - wall_vel[w, 2]
-    m = material[i]
-    fx, fy, fz, fn = hertz_mindlin(delta, rstar, estar[m, w], gstar[m, w], mass[i],
-                                   damping[m, w], friction[m, w], nx, ny, nz,
-                                   vx, vy, vz, xi, row, dt)
-    tx, ty, tz = cross(a1 * nx, a1 * ny, a1 * nz, fx, fy, fz)
-    qx, qy, qz = rolling_torque(rolling[m, w], fn, rstar, omega[i, 0], omega[i, 1],
-                                omega[i, 2])
-    force[i, 0] += fx
-    force[i, 1] += fy
-    force[i, 2] += fz
-    torque[i, 0] += tx + qx
-    torque[i, 1] += ty + qy
-    torque[i, 2] += tz + qz
-    return fx, fy, fz
+    n_walls = point.shape[0]
+    for i in range(first, last):
+        ri = radius[i]
+        for w in range(n_walls):
+            rx = pos[i, 0] - point[w, 0]
+            ry = pos[i, 1] - point[w, 1]
+            rz = pos[i, 2] - point[w, 2]
+            ax = direction[w, 0]
+            ay = direction[w, 1]
+            az = direction[w, 2]
+            along = rx * ax + ry * ay + rz * az
+            rstar = ri
+            if kind[w] == PLANE:
+                gap = along
+                ox = ax
+                oy = ay
+                oz = az
+            else:
+                px = rx - along * ax
+                py = ry - along * ay
+                pz = rz - along * az
+                dist = math.sqrt(px * px + py * py + pz * pz)
+                gap = dist - wall_radius[w]
+                ox = px / dist
+                oy = py / dist
+                oz = pz / dist
+                rstar = math.sqrt(ri * ri * wall_radius[w] / (ri + wall_radius[w]))
+            row = i * n_walls + w
+            delta = ri - gap
+            if delta <= 0.0:
+                xi[row, 0] = 0.0
+                xi[row, 1] = 0.0
+                xi[row, 2] = 0.0
+                continue
+            nx = -ox
+            ny = -oy
+            nz = -oz
+            a1 = ri - 0.5 * delta
+            w1x, w1y, w1z = cross(omega[i, 0], omega[i, 1], omega[i, 2],
+                                  a1 * nx, a1 * ny, a1 * nz)
+            vx = vel[i, 0] + w1x - wall_vel[w, 0]
+            vy = vel[i, 1] + w1y - wall_vel[w, 1]
+            vz = vel[i, 2] + w1z - wall_vel[w, 2]
+            m = material[i]
+            fx, fy, fz, fn, hx, hy, hz = hertz_mindlin(
+                delta, rstar, estar[m, w], gstar[m, w], mass[i], damping[m, w],
+                friction[m, w], nx, ny, nz, vx, vy, vz, xi[row, 0], xi[row, 1], xi[row, 2],
+                dt)
+            xi[row, 0] = hx
+            xi[row, 1] = hy
+            xi[row, 2] = hz
+            tx, ty, tz = cross(a1 * nx, a1 * ny, a1 * nz, fx, fy, fz)
+            qx, qy, qz = rolling_torque(rolling[m, w], fn, rstar, omega[i, 0], omega[i, 1],
+                                        omega[i, 2])
+            force[i, 0] += fx
+            force[i, 1] += fy
+            force[i, 2] += fz
+            torque[i, 0] += tx + qx
+            torque[i, 1] += ty + qy
+            torque[i, 2] += tz + qz
+            wall_force[w, 0] -= fx
+            wall_force[w, 1] -= fy
+            wall_force[w, 2] -= fz

@@ -18,10 +18,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from dem_core.kernels.bond import bond_update
-from dem_core.kernels.contact import pair_contact, wall_contact
+from dem_core.kernels.bond import bond_range
+from dem_core.kernels.contact import pair_range, wall_range
 
 BLOCKS = 64
+CHUNK = 256  # pairs or bonds per parallel task
 OK = 0
 REBUILD = 1
 NON_FINITE = 2
@@ -57,26 +58,31 @@ def compute_forces(step, dt, particles, pairs, bonds, walls, group_vel, options,
             force[p, a] = 0.0
             torque[p, a] = 0.0
     for c in range(pair_colours.size - 1):
-        for k in prange(pair_colours[c], pair_colours[c + 1]):
-            pair_contact(k, pair_i[k], pair_j[k], pos, vel, omega, radius, mass, material,
-                         estar, gstar, damping, friction, rolling, pair_xi, force, torque, dt)
+        low = pair_colours[c]
+        tasks = (pair_colours[c + 1] - low + CHUNK - 1) // CHUNK
+        for t in prange(tasks):
+            start = low + t * CHUNK
+            pair_range(start, min(start + CHUNK, pair_colours[c + 1]), pair_i, pair_j, pos,
+                       vel, omega, radius, mass, material, estar, gstar, damping, friction,
+                       rolling, pair_xi, force, torque, dt)
     moments_on = options[BOND_MOMENTS] != 0.0
     for c in range(bond_colours.size - 1):
-        for b in prange(bond_colours[c], bond_colours[c + 1]):
-            bond_update(b, step, bond_i, bond_j, bond_kind, intact, broken_step, broken_mode,
-                        d0, rb, strength, normal, ft, mb, mn, table, moments_on,
-                        pos, vel, omega, radius, mass, force, torque, dt)
+        low = bond_colours[c]
+        tasks = (bond_colours[c + 1] - low + CHUNK - 1) // CHUNK
+        for t in prange(tasks):
+            start = low + t * CHUNK
+            bond_range(start, min(start + CHUNK, bond_colours[c + 1]), step, bond_i, bond_j,
+                       bond_kind, intact, broken_step, broken_mode, d0, rb, strength, normal,
+                       ft, mb, mn, table, moments_on, pos, vel, omega, radius, mass, force,
+                       torque, dt)
     alpha = options[LOCAL_DAMPING]
     for blk in prange(BLOCKS):
-        for p in range(blk * size, min(n, (blk + 1) * size)):
-            for w in range(n_walls):
-                fx, fy, fz = wall_contact(p, w, kind, point, direction, wall_radius, wall_vel,
-                                          pos, vel, omega, radius, mass, material, w_estar,
-                                          w_gstar, w_damping, w_friction, w_rolling, wall_xi,
-                                          force, torque, dt)
-                wall_blocks[blk, w, 0] -= fx
-                wall_blocks[blk, w, 1] -= fy
-                wall_blocks[blk, w, 2] -= fz
+        first = blk * size
+        last = min(n, (blk + 1) * size)
+        wall_range(first, last, kind, point, direction, wall_radius, wall_vel, pos, vel,
+                   omega, radius, mass, material, w_estar, w_gstar, w_damping, w_friction,
+                   w_rolling, wall_xi, force, torque, dt, wall_blocks[blk])
+        for p in range(first, last):
             g = group[p]
             if g >= 0:
                 for a in range(3):

@@ -5,13 +5,13 @@ import math
 from numba import njit
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, inline="always", fastmath={"contract", "arcp", "nsz"})
 def cross(ax, ay, az, bx, by, bz):
     """a × b."""
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, inline="always", fastmath={"contract", "arcp", "nsz"})
 def rotate_between(nx0, ny0, nz0, nx1, ny1, nz1, vx, vy, vz):
     """Rotate v by the rotation that takes unit n0 onto unit n1 (Rodrigues, no division by sin).
 
@@ -26,7 +26,7 @@ def rotate_between(nx0, ny0, nz0, nx1, ny1, nz1, vx, vy, vz):
     return vx * c + wx + kx * f, vy * c + wy + ky * f, vz * c + wz + kz * f
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, inline="always", fastmath={"contract", "arcp", "nsz"})
 def rotate_about(nx, ny, nz, angle, vx, vy, vz):
     """Rotate v about unit axis n by ``angle`` (a per-step spin, |angle| ≪ 1).
 

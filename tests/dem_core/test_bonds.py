@@ -150,7 +150,7 @@ def shear_force_on_a_path(dt, total_s=2e-3):
     """Grip 1 circles grip 0 while moving outwards; returns |F_t| at the end."""
     scene = bonded_pair(sigma_c=1e12, tau_c=1e12)
     scene.prepare(time_step_s=dt)
-    spin, stretch = 50.0, 1e-3
+    spin, stretch = 500.0, 0.1
     steps = round(total_s / dt)
     for _ in range(steps):
         t = (scene.step + 0.5) * dt
