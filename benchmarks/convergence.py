@@ -2,9 +2,10 @@
 
     python -m benchmarks.convergence [--fidelities test,fast] [--speed-factors 0.5,1,2]
 
-Runs the three-point-bending rig with the seed paper's bond parameters at each fidelity
-preset (particle sizes) and at multiples of its loading speed, on one thread, and prints a
-Markdown table (peak force, displacement at peak, kinetic-to-work ratio, wall time).
+Runs the three-point-bending rig with the seed paper's bond parameters on the "paper"
+specimen geometry (48 mm long, 40 mm span), with the particle sizes of each fidelity
+preset and multiples of its loading speed, on one thread, and prints a Markdown table
+(peak force, displacement at peak, kinetic-to-work ratio, wall time).
 """
 
 from __future__ import annotations
@@ -20,6 +21,10 @@ def study(fidelities: list[str], speed_factors: list[float]) -> list[dict]:
     rows = []
     for fidelity in fidelities:
         base = spec_for("three-point-bending", fidelity, threads=1)
+        paper = spec_for("three-point-bending", "paper")
+        base = dataclasses.replace(
+            base, specimen=dataclasses.replace(base.specimen, length_m=paper.specimen.length_m),
+            rig=dataclasses.replace(base.rig, span_m=paper.rig.span_m))
         for factor in speed_factors:
             rig = dataclasses.replace(base.rig,
                                       loading_speed_m_s=base.rig.loading_speed_m_s * factor)

@@ -139,6 +139,10 @@ def _broken_by_pair(scene: Scene) -> dict[str, int]:
 def run_simulation(spec: RunSpec, progress: Callable[[float], None] | None = None) -> RunResult:
     """Load the specimen in its rig until failure; ``progress(fraction)`` after each sample.
 
+    Failure is a force below ``failure_drop_fraction`` of the peak with bonds broken (a
+    dynamic dip of an unbroken specimen is not one); the run stops ``stop_after_peak_m``
+    after the peak once it has failed, or at ``max_displacement_m``.
+
     Raises SimulationBlowUp if the state stops being finite or the kinetic energy outgrows
     the energy put in (see :meth:`Scene.run`).
     """
@@ -174,7 +178,8 @@ def run_simulation(spec: RunSpec, progress: Callable[[float], None] | None = Non
             peak, peak_at = force, travel
         if progress is not None:
             progress(scene.step / total_steps)
-        failed = peak > 0 and force < rig.failure_drop_fraction * peak
+        broken = int(np.sum(scene.bond_intact == 0))
+        failed = broken > 0 and force < rig.failure_drop_fraction * peak
         if failed and travel >= peak_at + rig.stop_after_peak_m:
             break
     wall_s = time.perf_counter() - started
