@@ -155,6 +155,9 @@ class Scene:
         self.time_step_limit_s = math.nan
         self.time_step_mode = ""
         self.step = 0
+        self.pair_list_builds = 0
+        self._totals = np.zeros(2)
+        self._work_before_j = 0.0
         self._prepared = False
 
     # ----------------------------------------------------------------- building
@@ -478,7 +481,7 @@ class Scene:
         self._pair_xi = np.ascontiguousarray(history[order])
         self._pair_colours = colours
         self._reference[:] = self.positions_m
-        self.pair_list_builds = getattr(self, "pair_list_builds", 0) + 1
+        self.pair_list_builds += 1
 
     def _particles(self):
         return (self.positions_m, self.velocities_m_s, self.angular_velocities_rad_s,
@@ -565,8 +568,6 @@ class Scene:
     @property
     def work_j(self) -> float:
         """Work done on the scene by walls and grips since prepare()."""
-        if not hasattr(self, "_totals"):
-            return 0.0
         return self._work_before_j + float(self._totals[WORK])
 
     # ---------------------------------------------------------------- readouts
@@ -594,13 +595,17 @@ class Scene:
             self.bond_radius_m, self.bond_shear_force_n, self.bond_bending_moment_n_m,
             self.bond_twisting_moment_n_m, self.bond_table, self.positions_m))
 
-    def contact_energy_j(self) -> float:
-        """Elastic energy of the overlapping particle pairs, Σ 8/15 E* √R* δ^{5/2}."""
+    def _overlaps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The listed pairs whose physical radii overlap now, and their overlaps."""
         i, j = self._pair_i, self._pair_j
         overlap = self.radius_m[i] + self.radius_m[j] - np.linalg.norm(
             self.positions_m[j] - self.positions_m[i], axis=1)
         touching = overlap > 0
-        i, j, overlap = i[touching], j[touching], overlap[touching]
+        return i[touching], j[touching], overlap[touching]
+
+    def contact_energy_j(self) -> float:
+        """Elastic energy of the overlapping particle pairs, Σ 8/15 E* √R* δ^{5/2}."""
+        i, j, overlap = self._overlaps()
         rstar = self.radius_m[i] * self.radius_m[j] / (self.radius_m[i] + self.radius_m[j])
         estar = self._estar[self.material[i], self.material[j]]
         return float(np.sum(8.0 / 15.0 * estar * np.sqrt(rstar) * overlap**2.5))
@@ -618,9 +623,7 @@ class Scene:
 
     def contacts(self) -> int:
         """Number of particle pairs whose physical radii overlap now."""
-        d = np.linalg.norm(self.positions_m[self._pair_j] - self.positions_m[self._pair_i],
-                           axis=1)
-        return int(np.sum(d < self.radius_m[self._pair_i] + self.radius_m[self._pair_j]))
+        return len(self._overlaps()[0])
 
     def memory_bytes(self) -> int:
         """Bytes held by the scene's state arrays (particles, pairs, bonds, walls)."""
