@@ -73,15 +73,14 @@ class Effects:
                 if getattr(self, f.name) != getattr(default, f.name)}
 
 
-def bond_sets(values: dict[str, float], effects: Effects,
-              base: dict[str, BondParameters] | None = None) -> dict[str, BondParameters]:
-    """The three bond parameter sets from ``{"pair.field": value}`` over ``base``.
+def bond_sets(values: dict[str, float], effects: Effects) -> dict[str, BondParameters]:
+    """The three bond parameter sets: ``{"pair.field": value}`` over the seed's optimum.
 
-    Applies the interface ratios (to an unset skin–core pair), the moisture scaling and
-    the viscous dashpots.
+    The skin–core set is the skin–skin set times the interface ratios, with any
+    ``skin_core.*`` value given overriding it; then the moisture scaling and the viscous
+    dashpots apply to all three.
     """
-    sets = {pair: dataclasses.asdict(p) for pair, p in (base or SEED_BONDS).items()}
-    explicit_interface = set()
+    explicit: dict[str, dict[str, float]] = {pair: {} for pair in PAIRS}
     for name, value in values.items():
         pair, _, quantity = name.partition(".")
         if pair not in PAIRS or quantity not in BOND_FIELDS:
@@ -89,19 +88,15 @@ def bond_sets(values: dict[str, float], effects: Effects,
                                    f"unknown; pairs {PAIRS}, quantities {BOND_FIELDS}")
         if not (math.isfinite(value) and value > 0):
             raise InvalidSpecError(f"parameter {name}", f"must be finite and > 0, got {value}")
-        if pair == "skin_core":
-            explicit_interface.add(quantity)
-            sets.setdefault("skin_core", dict(sets["skin_skin"]))
-        sets[pair][quantity] = float(value)
-    interface = effects.interface
-    if "skin_core" not in sets:
-        sets["skin_core"] = dict(sets["skin_skin"])
-    for quantity, ratio in (("normal_stiffness", interface["stiffness_ratio"]),
-                            ("shear_stiffness", interface["stiffness_ratio"]),
-                            ("critical_normal_stress", interface["strength_ratio"]),
-                            ("critical_shear_stress", interface["strength_ratio"])):
-        if quantity not in explicit_interface:
-            sets["skin_core"][quantity] = sets["skin_skin"][quantity] * ratio
+        explicit[pair][quantity] = float(value)
+    sets = {pair: {**dataclasses.asdict(SEED_BONDS[pair]), **explicit[pair]}
+            for pair in ("core_core", "skin_skin")}
+    stiffness, strength = (effects.interface["stiffness_ratio"],
+                           effects.interface["strength_ratio"])
+    ratios = {"normal_stiffness": stiffness, "shear_stiffness": stiffness,
+              "critical_normal_stress": strength, "critical_shear_stress": strength}
+    sets["skin_core"] = {**{q: v * ratios.get(q, 1.0) for q, v in sets["skin_skin"].items()},
+                         **explicit["skin_core"]}
     moisture = effects.moisture
     factor = math.exp(-moisture["softening_per_percent"]
                       * (moisture["content_percent"] - REFERENCE_MOISTURE_PERCENT))

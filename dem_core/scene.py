@@ -36,6 +36,7 @@ from dem_core.kernels.stepper import (
     WORK,
     advance,
     compute_forces,
+    scratch_arrays,
 )
 from dem_core.timestep import (
     BOND_FRACTION,
@@ -360,12 +361,13 @@ class Scene:
         self._prepared = True
         self._wall_step = np.zeros((len(self._walls), 3))
         self._group_step = np.zeros((max(len(self.group_velocity_m_s), 1), 3))
+        self._scratch = scratch_arrays(len(self._walls), len(self.group_velocity_m_s))
         self.group_velocity_m_s = np.ascontiguousarray(self.group_velocity_m_s)
         self.group_angular_velocity_rad_s = np.ascontiguousarray(
             self.group_angular_velocity_rad_s)
         compute_forces(self.step, self.time_step_s, self._particles(), self._pairs(),
                        self._bond_tuple(), self._wall_tuple(), self.group_velocity_m_s,
-                       self._options, self._wall_step, self._group_step)
+                       self._options, self._wall_step, self._group_step, self._scratch)
         self.reset_sums()
         self._start_positions = self.positions_m.copy()
         self._energy_reference_j = (self.kinetic_energy_j() + self.bond_energy_j()
@@ -520,7 +522,8 @@ class Scene:
                                              self.group_velocity_m_s,
                                              self.group_angular_velocity_rad_s, self._options,
                                              self._wall_step, self._group_step,
-                                             self._wall_sum, self._group_sum, self._totals)
+                                             self._wall_sum, self._group_sum, self._totals,
+                                             self._scratch)
             self.step += done
             left -= done
             if status == NON_FINITE:

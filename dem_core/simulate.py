@@ -79,13 +79,14 @@ def spec_for(rig: str = "three-point-bending", fidelity: str = "test", seed: int
     if fidelity not in FIDELITIES:
         raise InvalidSpecError("fidelity", f"unknown {fidelity!r}; one of {sorted(FIDELITIES)}")
     preset = FIDELITIES[fidelity]
-    speci = SpecimenSpec(length_m=preset.length_m,
-                         core_particle_diameter_m=preset.core_particle_diameter_m,
-                         skin_particle_diameter_m=preset.skin_particle_diameter_m, seed=seed)
+    specimen_spec = SpecimenSpec(length_m=preset.length_m,
+                                 core_particle_diameter_m=preset.core_particle_diameter_m,
+                                 skin_particle_diameter_m=preset.skin_particle_diameter_m,
+                                 seed=seed)
     rig_spec = RigSpec(kind=rig, loading_speed_m_s=preset.loading_speed_m_s,
                        span_m=preset.span_m)
     overrides.setdefault("density_scale", preset.density_scale)
-    return RunSpec(rig=rig_spec, specimen=speci, parameters=dict(parameters or {}),
+    return RunSpec(rig=rig_spec, specimen=specimen_spec, parameters=dict(parameters or {}),
                    effects=Effects().with_values(effects or {}), seed=seed,
                    fidelity=fidelity, **overrides)
 
@@ -172,14 +173,14 @@ def run_simulation(spec: RunSpec, progress: Callable[[float], None] | None = Non
         curve["force_n"].append(force)
         curve["kinetic_energy_j"].append(kinetic)
         curve["work_j"].append(work)
-        for pair, count in _broken_by_pair(scene).items():
+        broken = _broken_by_pair(scene)
+        for pair, count in broken.items():
             curve[f"broken_{pair}"].append(count)
         if force > peak:
             peak, peak_at = force, travel
         if progress is not None:
             progress(scene.step / total_steps)
-        broken = int(np.sum(scene.bond_intact == 0))
-        failed = broken > 0 and force < rig.failure_drop_fraction * peak
+        failed = sum(broken.values()) > 0 and force < rig.failure_drop_fraction * peak
         if failed and travel >= peak_at + rig.stop_after_peak_m:
             break
     wall_s = time.perf_counter() - started

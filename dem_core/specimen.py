@@ -172,16 +172,16 @@ def generate(spec: SpecimenSpec, max_sweeps: int = 600) -> Packing:
     core = outer - spec.skin_thickness_m
     spread = spec.particle_size_spread
     mean_cube = 1.0 + spread**2  # E[(1 + s·U)³] for U uniform on [−1, 1]
-    volumes = {}
+    counts = {}
     for layer, (low, high, diameter) in {
             CORE: (0.0, core, spec.core_particle_diameter_m),
             SKIN: (core, outer, spec.skin_particle_diameter_m)}.items():
         layer_volume = math.pi * (high**2 - low**2) * spec.length_m
-        volumes[layer] = round(spec.solid_fraction * layer_volume
+        counts[layer] = round(spec.solid_fraction * layer_volume
                                    / (math.pi / 6 * diameter**3 * mean_cube))
-    core_pos, core_r = _layer_spheres(rng, volumes[CORE], spec.core_particle_diameter_m,
+    core_pos, core_r = _layer_spheres(rng, counts[CORE], spec.core_particle_diameter_m,
                                       spread, 0.0, core, spec.length_m)
-    skin_pos, skin_r = _layer_spheres(rng, volumes[SKIN], spec.skin_particle_diameter_m,
+    skin_pos, skin_r = _layer_spheres(rng, counts[SKIN], spec.skin_particle_diameter_m,
                                       spread, core, outer, spec.length_m)
     pos = np.ascontiguousarray(np.vstack([core_pos, skin_pos]))
     radius = np.concatenate([core_r, skin_r])

@@ -33,12 +33,20 @@ GRAVITY_X, GRAVITY_Y, GRAVITY_Z, LOCAL_DAMPING, BOND_MOMENTS, SKIN = range(6)
 WORK, STEPS_SUMMED = range(2)
 
 
+def scratch_arrays(n_walls: int, n_groups: int):
+    """Per-block sums reused every step: wall forces, grip forces, first bad particle and
+    largest displacement of each block."""
+    return (np.zeros((BLOCKS, n_walls, 3)), np.zeros((BLOCKS, max(n_groups, 1), 3)),
+            np.full(BLOCKS, -1, np.int64), np.zeros(BLOCKS))
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def compute_forces(step, dt, particles, pairs, bonds, walls, group_vel, options,
-                   wall_step, group_step):
+                   wall_step, group_step, scratch):
     """Zero and recompute every force and torque at the current positions.
 
-    Fills ``wall_step`` (force on each wall) and ``group_step`` (force on each grip group).
+    Fills ``wall_step`` (force on each wall) and ``group_step`` (force on each grip group);
+    ``scratch`` holds the per-block sums (see :func:`scratch_arrays`), allocated once.
     """
     (pos, vel, omega, force, torque, radius, mass, inv_mass, _, material, group, _,
      external) = particles
@@ -51,8 +59,9 @@ def compute_forces(step, dt, particles, pairs, bonds, walls, group_vel, options,
     n_walls = point.shape[0]
     n_groups = group_vel.shape[0]
     size = (n + BLOCKS - 1) // BLOCKS
-    wall_blocks = np.zeros((BLOCKS, n_walls, 3))
-    group_blocks = np.zeros((BLOCKS, max(n_groups, 1), 3))
+    wall_blocks, group_blocks, _, _ = scratch
+    wall_blocks[:] = 0.0
+    group_blocks[:] = 0.0
     for p in prange(n):
         for a in range(3):
             force[p, a] = 0.0
@@ -120,15 +129,16 @@ def kick_drift(dt, particles, group_vel, group_spin):
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def kick_check(dt, particles, skin):
+def kick_check(dt, particles, skin, scratch):
     """Second half kick; returns (first non-finite particle or −1, rebuild needed)."""
     (pos, vel, omega, force, torque, _, _, inv_mass, inv_inertia, _, group, reference,
      _) = particles
     n = pos.shape[0]
     size = (n + BLOCKS - 1) // BLOCKS
     half = 0.5 * dt
-    bad = np.full(BLOCKS, -1, np.int64)
-    moved = np.zeros(BLOCKS)
+    _, _, bad, moved = scratch
+    bad[:] = -1
+    moved[:] = 0.0
     for blk in prange(BLOCKS):
         for p in range(blk * size, min(n, (blk + 1) * size)):
             if group[p] < 0:
@@ -151,7 +161,7 @@ def kick_check(dt, particles, skin):
 
 @njit(cache=True, nogil=True)
 def advance(n_steps, first_step, dt, particles, pairs, bonds, walls, group_vel, group_spin,
-            options, wall_step, group_step, wall_sum, group_sum, totals):
+            options, wall_step, group_step, wall_sum, group_sum, totals, scratch):
     """Run up to ``n_steps`` steps; returns (steps done, status, offending particle).
 
     Stops early with status REBUILD when a particle has moved 0.45 skin since the pair list
@@ -172,8 +182,8 @@ def advance(n_steps, first_step, dt, particles, pairs, bonds, walls, group_vel, 
             for a in range(3):
                 point[w, a] += wall_vel[w, a] * dt
         compute_forces(step, dt, particles, pairs, bonds, walls, group_vel, options,
-                       wall_step, group_step)
-        bad, rebuild = kick_check(dt, particles, skin)
+                       wall_step, group_step, scratch)
+        bad, rebuild = kick_check(dt, particles, skin, scratch)
         power = 0.0
         for w in range(n_walls):
             for a in range(3):

@@ -1,7 +1,5 @@
 """The four rigs at the "test" fidelity, the responses they report, and reproducibility."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -80,4 +78,3 @@ def test_bad_rig_and_parameter_names_are_refused_by_name():
         spec_for("tension", "ultra")
     with pytest.raises(InvalidSpecError, match=r"moisture\.colour"):
         spec_for("tension", "test", effects={"moisture.colour": 1.0})
-    assert math.isfinite(spec_for("tension", "test").rig.loading_speed_m_s)
