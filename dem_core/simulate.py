@@ -4,7 +4,8 @@
 rig, loads it at constant speed and returns plain, picklable data: the responses
 (``peak_force_n``, ``displacement_at_peak_m``, ``initial_stiffness_n_per_m``,
 ``work_to_failure_j``), the force–displacement curve, broken bonds by pair type over time,
-and diagnostics (time step, steps, wall time, bond updates per second, the kinetic-to-work
+and diagnostics (time step, steps, wall time, the kernels' one-off warm-up (the first
+sample's stepping time less the second's), bond updates per second, the kinetic-to-work
 ratio that tells whether the run was quasi-static, local damping and density scaling).
 """
 
@@ -161,9 +162,13 @@ def run_simulation(spec: RunSpec, progress: Callable[[float], None] | None = Non
              **{f"broken_{pair}": [] for pair in PAIRS}}
     peak, peak_at = 0.0, 0.0
     prepared = time.perf_counter()
+    chunk_s = []
     while scene.step < total_steps:
         scene.reset_sums()
+        chunk_started = time.perf_counter()
         scene.run(min(chunk, total_steps - scene.step))
+        if len(chunk_s) < 2:
+            chunk_s.append(time.perf_counter() - chunk_started)
         walls, grips = scene.mean_forces()
         force = probe.force_n(walls, grips)
         travel = scene.step * dt * rig.loading_speed_m_s
@@ -196,6 +201,7 @@ def run_simulation(spec: RunSpec, progress: Callable[[float], None] | None = Non
         "time_step_limit_s": scene.time_step_limit_s,
         "time_step_limited_by": scene.time_step_mode,
         "wall_s": wall_s,
+        "warmup_s": max(0.0, chunk_s[0] - chunk_s[-1]),
         "bond_updates_per_s": scene.n_bonds * scene.step / max(stepping_s, 1e-9),
         "kinetic_to_work_ratio": (curve["kinetic_energy_j"][at_peak] / work_at_peak
                                   if work_at_peak > 0 else math.nan),

@@ -19,17 +19,19 @@ from typing import Annotated
 import pandas as pd
 from fastapi import Depends, FastAPI, HTTPException, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse, PlainTextResponse, StreamingResponse
+from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, StreamingResponse
 from sqlalchemy.exc import IntegrityError
 
 from doe.analysis import analyze_table
 from doe.coding import Factor
 from doe.dataset import numeric_table, split_columns
 from doe.errors import DataError, DoeError, Problem
-from service.design_factory import build_runs
-from service.schemas import AnalysisIn, DesignIn, ResultIn, StudyIn
+from service.campaign import CampaignDriver, campaign_settings, campaign_status
+from service.design_factory import build_design
+from service.report import campaign_report, csv_table, html_report
+from service.schemas import AnalysisIn, CampaignIn, DesignIn, ResultIn, StudyIn
 from service.tables import parse_csv_text
-from storage import studies
+from storage import campaigns, studies
 from storage.database import Database
 from storage.migrate import upgrade
 from storage.queue import RunQueue
@@ -127,7 +129,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        client = dispatcher = None
+        client = dispatcher = driver = None
         if start_workers:
             from service.dispatcher import Dispatcher
             from service.executor import local_client, remote_client
@@ -137,8 +139,12 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
             dispatcher = Dispatcher(queue, client, settings.simulator,
                                     study_of=lambda d: studies.study_of_design(database, d))
             dispatcher.start()
+            driver = CampaignDriver(database, queue, sum(client.nthreads().values()))
+            driver.start()
         app.state.ready = True
         yield
+        if driver is not None:
+            driver.stop()
         if dispatcher is not None:
             dispatcher.stop()
         if client is not None:
@@ -216,9 +222,8 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     @app.post(f"{api}/studies/{{study_id}}/designs", status_code=201, dependencies=guard)
     def create_design(study_id: Id, body: DesignIn):
         study = found(studies.get_study(database, study_id), "study", study_id)
-        names, coded, runs, parameters = build_runs(body, study["factors"])
-        design_id = studies.create_design(database, study_id, body.kind, names, coded, runs,
-                                          parameters, body.external, body.max_attempts)
+        design_id = studies.create_design(database, study_id,
+                                          build_design(body, study["factors"]))
         return studies.get_design(database, design_id)
 
     @app.get(f"{api}/studies/{{study_id}}/designs", dependencies=guard)
@@ -363,5 +368,49 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                                         "target": target, "runs": [r["id"] for r in runs]},
             output)
         return {"id": analysis_id, **output}
+
+    @app.post(f"{api}/studies/{{study_id}}/campaigns", status_code=201, dependencies=guard)
+    def create_campaign(study_id: Id, body: CampaignIn):
+        """Start a calibration campaign; the service advances it stage by stage."""
+        study = found(studies.get_study(database, study_id), "study", study_id)
+        settings = campaign_settings(body.model_dump(), study)
+        campaign_id = campaigns.create_campaign(database, study_id, settings, "timing")
+        return campaign_status(database, campaigns.get_campaign(database, campaign_id))
+
+    @app.get(f"{api}/campaigns", dependencies=guard)
+    def list_campaigns(study_id: int | None = Query(None, ge=1, le=2**63 - 1)):
+        return {"items": [campaign_status(database, c)
+                          for c in campaigns.list_campaigns(database, study_id)]}
+
+    @app.get(f"{api}/campaigns/{{campaign_id}}", dependencies=guard)
+    def get_campaign(campaign_id: Id):
+        campaign = found(campaigns.get_campaign(database, campaign_id), "campaign",
+                         campaign_id)
+        return campaign_status(database, campaign)
+
+    @app.post(f"{api}/campaigns/{{campaign_id}}/cancel", dependencies=guard)
+    def cancel_campaign(campaign_id: Id):
+        campaign = found(campaigns.get_campaign(database, campaign_id), "campaign",
+                         campaign_id)
+        if campaign["state"] == "running":
+            campaigns.advance(database, campaign_id, campaign["version"], state="cancelled")
+            for ids in campaign["designs"].values():
+                for design_id in ids:
+                    queue.cancel_design(design_id)
+        return campaign_status(database, campaigns.get_campaign(database, campaign_id))
+
+    @app.get(f"{api}/campaigns/{{campaign_id}}/report", dependencies=guard)
+    def report(campaign_id: Id, format: str = Query("json", pattern="^(json|html|csv)$"),
+               table: str | None = Query(None, max_length=100)):
+        """The campaign report: JSON, self-contained HTML, or one of its tables as CSV."""
+        found(campaigns.get_campaign(database, campaign_id), "campaign", campaign_id)
+        content = campaign_report(database, campaign_id)
+        if format == "json":
+            return content
+        if format == "html":
+            return HTMLResponse(html_report(content))
+        if table not in content["tables"]:
+            raise HTTPException(422, f"table: give one of {sorted(content['tables'])}")
+        return PlainTextResponse(csv_table(content["tables"][table]), media_type="text/csv")
 
     return app

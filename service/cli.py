@@ -1,5 +1,6 @@
 """The ``bondcal`` command line: statistics (``analyze``, ``optimize``, ``demo``), the service
-(``serve``, ``watch``, ``submit``) and the DEM engine (``simulate``, ``bench dem``)."""
+(``serve``, ``watch``, ``submit``, ``calibrate``, ``report``) and the DEM engine
+(``simulate``, ``bench dem``)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import pandas as pd
 
@@ -145,10 +147,12 @@ def cmd_optimize(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    """``bondcal demo``: the seed paper's statistics workflow on its published tables."""
-    from service.demo import run_demo
+    """``bondcal demo``: the paper's tables replayed, then its campaign run on dem_core."""
+    from service.demo import run_campaign_demo, run_demo
 
-    run_demo(args.output)
+    run_demo(Path(args.output) / "paper")
+    if not args.paper_only:
+        run_campaign_demo(args.output, workers=args.workers)
     return 0
 
 
@@ -264,6 +268,31 @@ def cmd_submit(client, args) -> int:
     return _follow(client, design["id"], args)
 
 
+@_client_command
+def cmd_calibrate(client, args) -> int:
+    """``bondcal calibrate``: run a campaign file's campaign and write its reports."""
+    from service.cli_campaign import calibrate, print_summary
+
+    output = Path(args.output) if args.output else None
+    from service.client import request_json
+
+    campaign = calibrate(client, args.file, output, args.interval)
+    print_summary(request_json(client, "GET", f"/api/v1/campaigns/{campaign['id']}/report"))
+    if output is not None:
+        print(f"reports written to {output.resolve()}")
+    return 0 if campaign["state"] == "succeeded" else 1
+
+
+@_client_command
+def cmd_report(client, args) -> int:
+    """``bondcal report``: a campaign's report as HTML, JSON or CSV tables."""
+    from service.cli_campaign import write_report
+
+    for path in write_report(client, args.campaign_id, args.format, Path(args.output)):
+        print(path)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``bondcal``."""
     parser = argparse.ArgumentParser(prog="bondcal", description=__doc__)
@@ -323,6 +352,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser("demo", help="run the seed paper's statistics workflow")
     demo.add_argument("--output", default="demo-output", help="folder for the results")
+    demo.add_argument("--workers", type=int, default=2, help="local worker processes")
+    demo.add_argument("--paper-only", action="store_true",
+                      help="replay the paper's tables only (no DEM campaign)")
     demo.set_defaults(handler=cmd_demo)
 
     def client(p):
@@ -364,6 +396,18 @@ def build_parser() -> argparse.ArgumentParser:
                                                              "finishes")
     client(submit)
     submit.set_defaults(handler=cmd_submit)
+    calibrate = sub.add_parser("calibrate", help="run a calibration campaign from a YAML file "
+                                                 "on a running service")
+    calibrate.add_argument("file", help="campaign file: a 'study' and a 'campaign' mapping")
+    calibrate.add_argument("--output", help="folder for report.html, report.json and CSVs")
+    client(calibrate)
+    calibrate.set_defaults(handler=cmd_calibrate, interval=2.0)
+    report = sub.add_parser("report", help="a campaign's report")
+    report.add_argument("campaign_id", type=int)
+    report.add_argument("--format", choices=("html", "json", "csv"), default="html")
+    report.add_argument("--output", default=".", help="folder to write into (default .)")
+    client(report)
+    report.set_defaults(handler=cmd_report)
     cli_dem.add_commands(sub)
     return parser
 

@@ -1,18 +1,27 @@
-"""``bondcal demo``: the seed paper's statistics workflow on its published tables.
+"""``bondcal demo``: the seed paper's calibration, replayed and then run for real.
 
-Until the DEM engine and the service land, the demo replays the paper's
-calibration with its own printed numbers: integrity checks of Tables 2 and 4,
-the Plackett–Burman screening (Table 5), the steepest-ascent path (Table 6),
-the Box–Behnken fit (Table 7) and the optimisation to the 628 N target, both on
-the published Eq. 6 and on our own fit of Table 4.  Results are printed and
-written as JSON and CSV into the output folder.
+1. :func:`run_demo` replays the paper's statistics with its own printed numbers:
+   integrity checks of Tables 2 and 4, the Plackett–Burman screening (Table 5), the
+   steepest-ascent path (Table 6), the Box–Behnken fit (Table 7) and the optimisation
+   to the 628 N target, on the published Eq. 6 and on our own fit of Table 4
+   (printed, and written as JSON and CSV into ``OUTPUT/paper``).
+2. :func:`run_campaign_demo` starts the service (embedded worker pool, SQLite file in
+   the output folder), runs the campaign of ``seed_paper/campaign.yaml`` against the
+   628 N target on dem_core, shows its progress and writes the report into ``OUTPUT``.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pandas as pd
 
@@ -168,3 +177,63 @@ def run_demo(output: str | Path, data: Path = SEED_DATA) -> dict:
                                                  allow_nan=False))
     _say(f"\nresults written to {out.resolve()}")
     return results
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def start_service(folder: Path, workers: int = 2) -> tuple[subprocess.Popen, str]:
+    """``bondcal serve`` on a free loopback port with a fresh SQLite file in ``folder``."""
+    database = folder / "demo.sqlite3"
+    for leftover in folder.glob("demo.sqlite3*"):
+        leftover.unlink()
+    port = _free_port()
+    log = (folder / "service.log").open("wb")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "service.cli", "serve", "--port", str(port), "--database",
+         f"sqlite:///{database.resolve()}", "--workers", str(workers)],
+        stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            raise RuntimeError(f"the service stopped; see {folder / 'service.log'}")
+        try:
+            if httpx.get(f"{url}/health", timeout=1).status_code == 200:
+                return process, url
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.3)
+    process.kill()
+    raise RuntimeError("the service did not become healthy within 120 s")
+
+
+def run_campaign_demo(output: str | Path, campaign_file: Path = SEED_DATA / "campaign.yaml",
+                      workers: int = 2) -> dict:
+    """Run the seed study's campaign on a local service; returns the report content."""
+    from service.cli_campaign import calibrate, print_summary
+    from service.client import connect, request_json
+
+    out = Path(output)
+    out.mkdir(parents=True, exist_ok=True)
+    _say(f"\n== Calibration campaign on dem_core: {campaign_file.name}, {workers} workers")
+    process, url = start_service(out, workers)
+    try:
+        with connect(url) as client:
+            campaign = calibrate(client, campaign_file, out)
+            report = request_json(client, "GET", f"/api/v1/campaigns/{campaign['id']}/report")
+    finally:
+        os.killpg(process.pid, signal.SIGTERM)
+        try:
+            process.wait(30)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+    print_summary(report)
+    _say(f"report written to {(out / 'report.html').resolve()}")
+    if campaign["state"] != "succeeded":
+        raise RuntimeError(f"campaign {campaign['id']} {campaign['state']}: "
+                           f"{campaign.get('error')}")
+    return report

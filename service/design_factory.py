@@ -12,22 +12,53 @@ from doe.designs import box_behnken, plackett_burman
 from doe.errors import DataError, DoeError, Problem
 from doe.steepest import equal_step_path
 from service.schemas import DesignIn
-from storage.studies import RunSpec
+from storage.studies import DesignSpec, RunSpec
 
 
-def _factor(row: dict) -> Factor:
+def study_factor(row: dict) -> Factor:
+    """A study's factor row as a :class:`doe.coding.Factor`."""
     return Factor(row["name"], row["low"], row["high"], scale=row["scale"], unit=row["unit"])
 
 
-def build_runs(request: DesignIn, study_factors: Sequence[dict]
-               ) -> tuple[list[str], list[list[float]], list[RunSpec], dict]:
-    """Factor names, coded matrix, run specs and parameters of the requested design.
+def make_runs(chosen: Sequence[Factor], coded, held: dict[str, float], seed: int,
+              randomize: bool = True, specimen_seeds: Sequence[int] | None = None
+              ) -> list[RunSpec]:
+    """Run specifications of the coded points ``coded`` of the factors ``chosen``.
+
+    Factors held fixed get their ``held`` actual value.  Without ``specimen_seeds``
+    every run gets its own seed drawn from ``seed``; with them, every point is run
+    once per seed (the same specimens at every point: common random numbers), and
+    its replicates have consecutive standard orders.  The run order is randomised
+    with ``seed`` unless ``randomize`` is false.
+    """
+    coded = np.asarray(coded, dtype=float).reshape(-1, len(chosen))
+    names = [f.name for f in chosen]
+    points = []
+    for row in coded:
+        point = {n: float(v) for n, v in zip(names, row, strict=True)}
+        actual = {f.name: float(f.to_actual(point[f.name])) for f in chosen} | held
+        points.append((point, actual))
+    if specimen_seeds:
+        expanded = [(point, actual, int(s)) for point, actual in points for s in specimen_seeds]
+    else:
+        seeds = np.random.SeedSequence(seed).generate_state(len(points))
+        expanded = [(point, actual, int(s)) for (point, actual), s in zip(points, seeds,
+                                                                          strict=True)]
+    order = (np.random.default_rng(seed).permutation(len(expanded)) if randomize
+             else np.arange(len(expanded)))
+    position = np.argsort(order)
+    return [RunSpec(i + 1, int(position[i]) + 1, point, actual, run_seed)
+            for i, (point, actual, run_seed) in enumerate(expanded)]
+
+
+def build_design(request: DesignIn, study_factors: Sequence[dict]) -> DesignSpec:
+    """The design requested, with its coded matrix, runs and parameters.
 
     Factors of the study not in the design are held at ``request.hold`` (actual
     units) or at their mid-point.  Run order is randomised with ``request.seed``
     and every run gets its own seed drawn from it.
     """
-    factors = {f["name"]: _factor(f) for f in study_factors}
+    factors = {f["name"]: study_factor(f) for f in study_factors}
     names = request.factors or list(factors)
     unknown = [n for n in [*names, *request.hold] if n not in factors]
     if unknown:
@@ -62,14 +93,7 @@ def build_runs(request: DesignIn, study_factors: Sequence[dict]
                                  for f in chosen])
     held = {n: float(request.hold.get(n, f.midpoint)) for n, f in factors.items()
             if n not in names}
-    order = (np.random.default_rng(request.seed).permutation(len(coded)) if request.randomize
-             else np.arange(len(coded)))
-    seeds = np.random.SeedSequence(request.seed).generate_state(len(coded))
-    runs = []
-    for std_index, row in enumerate(coded):
-        point = {n: float(v) for n, v in zip(names, row, strict=True)}
-        actual = {f.name: float(f.to_actual(point[f.name])) for f in chosen} | held
-        runs.append(RunSpec(std_index + 1, int(np.flatnonzero(order == std_index)[0]) + 1,
-                            point, actual, int(seeds[std_index])))
+    runs = make_runs(chosen, coded, held, request.seed, request.randomize)
     parameters |= {"seed": request.seed, "held": held}
-    return names, np.asarray(coded, dtype=float).tolist(), runs, parameters
+    return DesignSpec(request.kind, names, np.asarray(coded, dtype=float).tolist(), runs,
+                      parameters, request.external, request.max_attempts)

@@ -21,14 +21,13 @@ The loop wakes as soon as a future finishes, and otherwise every ``poll_s``.
 from __future__ import annotations
 
 import functools
-import logging
-import threading
 import time
 import uuid
 from dataclasses import dataclass
 
 from distributed import Client, Event, Future
 
+from service.loop import BackgroundLoop
 from service.simulation import (
     PROGRESS_TOPIC,
     SimulationError,
@@ -38,8 +37,6 @@ from service.simulation import (
 )
 from storage.queue import Claim, RunQueue
 
-log = logging.getLogger(__name__)
-
 
 @dataclass
 class _InFlight:
@@ -48,8 +45,11 @@ class _InFlight:
     renewed_unix_s: float
 
 
-class Dispatcher:
-    """Feeds queued runs to a Dask client and records their outcomes."""
+class Dispatcher(BackgroundLoop):
+    """Feeds queued runs to a Dask client and records their outcomes.
+
+    Once stopped, runs still in flight keep their leases until they expire.
+    """
 
     def __init__(self, queue: RunQueue, client: Client, simulator: str,
                  slots: int | None = None, poll_s: float = 0.2, study_of=None):
@@ -57,40 +57,16 @@ class Dispatcher:
         self.client = client
         self.simulator = simulator
         self.slots = slots or 2 * max(1, sum(client.nthreads().values()))
-        self.poll_s = poll_s
         self.owner = f"dispatcher-{uuid.uuid4().hex[:8]}"
+        super().__init__(self.owner, poll_s)
         self.study_of = functools.lru_cache(maxsize=256)(study_of or (lambda design_id: {}))
         self.in_flight: dict[int, _InFlight] = {}
         self.progress: dict[tuple[int, int], float] = {}
         client.subscribe_topic(PROGRESS_TOPIC, self._on_progress)
-        self._stop = threading.Event()
-        self._wake = threading.Event()
-        self._thread: threading.Thread | None = None
 
     def _on_progress(self, event) -> None:
         _timestamp, message = event
         self.progress[(message["run_id"], message["attempt"])] = message["fraction"]
-
-    def start(self) -> None:
-        """Run the loop in a daemon thread."""
-        self._thread = threading.Thread(target=self._loop, name=self.owner, daemon=True)
-        self._thread.start()
-
-    def stop(self, timeout_s: float = 10.0) -> None:
-        """Stop the loop; runs still in flight keep their leases until they expire."""
-        self._stop.set()
-        self._wake.set()
-        if self._thread is not None:
-            self._thread.join(timeout_s)
-
-    def _loop(self) -> None:
-        while not self._stop.is_set():
-            try:
-                self.step()
-            except Exception:
-                log.exception("dispatcher step failed; retrying")
-            self._wake.wait(self.poll_s)
-            self._wake.clear()
 
     def step(self) -> None:
         """One pass of the loop (public so that tests can drive it)."""
@@ -107,7 +83,7 @@ class Dispatcher:
                                     claim.seed, self.study_of(claim.design_id))
         future = self.client.submit(execute, self.simulator, request, pure=False,
                                     key=f"run-{claim.run_id}-attempt-{claim.attempt}")
-        future.add_done_callback(lambda _future: self._wake.set())
+        future.add_done_callback(lambda _future: self.wake())
         self.in_flight[claim.run_id] = _InFlight(claim, future, time.time())
 
     def _collect(self) -> None:

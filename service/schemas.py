@@ -90,3 +90,77 @@ class AnalysisIn(Strict):
     levels: list[FactorIn] | None = None
     target: float | None = None
     alpha: float = Field(default=0.05, gt=0, lt=1)
+
+
+class ScreeningIn(Strict):
+    """Stage 1: the Plackett–Burman screening and the rule that picks significant factors."""
+
+    n_runs: int | None = Field(default=None, ge=8, le=24)
+    rule: Literal["bonferroni", "t-limit", "p-value"] = "p-value"
+    alpha: float = Field(default=0.05, gt=0, lt=1)
+    min_factors: int = Field(default=3, ge=1, le=6)
+    max_factors: int = Field(default=4, ge=1, le=6)
+
+    @model_validator(mode="after")
+    def _bounds(self) -> ScreeningIn:
+        if self.min_factors > self.max_factors:
+            raise ValueError(f"min_factors ({self.min_factors}) exceeds max_factors "
+                             f"({self.max_factors})")
+        return self
+
+
+class AscentIn(Strict):
+    """Stage 2: the path toward the target and the values of the factors left out of it."""
+
+    method: Literal["equal-step", "first-order"] = "equal-step"
+    n_steps: int = Field(default=5, ge=3, le=20)
+    step_coded: float = Field(default=0.5, gt=0, le=5)
+    max_extensions: int = Field(default=2, ge=0, le=10)
+    extension_steps: int = Field(default=2, ge=1, le=10)
+    hold: dict[str, float] = Field(default_factory=dict)
+
+
+class BoxBehnkenIn(Strict):
+    """Stage 3: the Box–Behnken design and its model."""
+
+    center_points: int = Field(default=1, ge=1, le=10)
+    model: Literal["quadratic", "reduced"] = "quadratic"
+
+
+class OptimisationIn(Strict):
+    """Stage 4: desirability limits around the target, as a percentage of it."""
+
+    tolerance_percent: float = Field(default=10.0, gt=0, le=100)
+    n_starts: int = Field(default=32, ge=4, le=512)
+
+
+class VerificationIn(Strict):
+    """Stage 5: packings beyond the calibration's own at which the optimum is re-run."""
+
+    extra_specimens: int = Field(default=2, ge=0, le=50)
+
+
+class ValidationIn(Strict):
+    """A measured test beyond the target: another rig, its response and measured value."""
+
+    name: str = Field(min_length=1, max_length=100)
+    rig: dict[str, Any]
+    response: str = "peak_force_n"
+    measured: float
+
+
+class CampaignIn(Strict):
+    """A calibration campaign: screening → ascent → Box–Behnken → optimum → verification."""
+
+    response: str = "peak_force_n"
+    target: float | None = None
+    factors: list[str] | None = Field(default=None, min_length=2)
+    specimens: int = Field(default=1, ge=1, le=20)
+    seed: int = Field(default=0, ge=0, le=2**32 - 1)
+    max_attempts: int = Field(default=3, ge=1, le=20)
+    screening: ScreeningIn = Field(default_factory=ScreeningIn)
+    ascent: AscentIn = Field(default_factory=AscentIn)
+    box_behnken: BoxBehnkenIn = Field(default_factory=BoxBehnkenIn)
+    optimisation: OptimisationIn = Field(default_factory=OptimisationIn)
+    verification: VerificationIn = Field(default_factory=VerificationIn)
+    validation: list[ValidationIn] | None = None

@@ -1,5 +1,5 @@
 """The persistent entities: study, factor, design, run (with its attempts), result,
-analysis and optimum.  Times are UNIX seconds (UTC) in ``*_unix_s`` columns.
+analysis, optimum and campaign.  Times are UNIX seconds (UTC) in ``*_unix_s`` columns.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 RUN_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
+CAMPAIGN_STATES = ("running", "succeeded", "failed", "cancelled")
 
 
 class Base(DeclarativeBase):
@@ -165,3 +166,29 @@ class OptimumRow(Base):
     goals: Mapped[dict[str, Any]] = mapped_column()
     solutions: Mapped[list[Any]] = mapped_column()
     created_unix_s: Mapped[float] = mapped_column(Float)
+
+
+class CampaignRow(Base):
+    """A calibration campaign: its settings, current stage, designs and stage outputs.
+
+    ``version`` grows with every change; a change is written only by the caller that
+    read the current version (optimistic locking), so two service processes never
+    advance one campaign twice.
+    """
+
+    __tablename__ = "campaigns"
+    __table_args__ = (CheckConstraint("state IN " + str(CAMPAIGN_STATES),
+                                      name="campaign_state"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"),
+                                          index=True)
+    state: Mapped[str] = mapped_column(String(12), default="running")
+    stage: Mapped[str] = mapped_column(String(40))
+    version: Mapped[int] = mapped_column(Integer, default=0)
+    settings: Mapped[dict[str, Any]] = mapped_column()
+    designs: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    outputs: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    error: Mapped[str | None] = mapped_column(Text, nullable=True)
+    expected_wall_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+    created_unix_s: Mapped[float] = mapped_column(Float)
+    finished_unix_s: Mapped[float | None] = mapped_column(Float, nullable=True)

@@ -56,23 +56,39 @@ def create_study(db: Database, name: str, factors: Sequence[FactorSpec],
         return study.id
 
 
-def create_design(db: Database, study_id: int, kind: str, factor_names: Sequence[str],
-                  coded_matrix: list[list[float]], runs: Sequence[RunSpec],
-                  parameters: dict | None = None, external: bool = False,
-                  max_attempts: int = 3) -> int:
-    """Insert a design and all its runs (queued) in one transaction; returns its id."""
+@dataclass(frozen=True)
+class DesignSpec:
+    """A new design with its runs, as :func:`add_design` writes it."""
+
+    kind: str
+    factor_names: Sequence[str]
+    coded_matrix: list[list[float]]
+    runs: Sequence[RunSpec]
+    parameters: dict | None = None
+    external: bool = False
+    max_attempts: int = 3
+
+
+def add_design(session, study_id: int, spec: DesignSpec) -> int:
+    """Insert a design and all its runs (queued) inside an open write session."""
     now = time.time()
+    design = DesignRow(study_id=study_id, kind=spec.kind, parameters=spec.parameters or {},
+                       factor_names=list(spec.factor_names), coded_matrix=spec.coded_matrix,
+                       external=spec.external, created_unix_s=now)
+    session.add(design)
+    session.flush()
+    session.add_all(RunRow(design_id=design.id, std_order=r.std_order,
+                           run_order=r.run_order, coded=r.coded, actual=r.actual,
+                           seed=r.seed, external=spec.external,
+                           max_attempts=spec.max_attempts, queued_unix_s=now)
+                    for r in spec.runs)
+    return design.id
+
+
+def create_design(db: Database, study_id: int, spec: DesignSpec) -> int:
+    """Insert a design and all its runs (queued) in one transaction; returns its id."""
     with db.write() as session:
-        design = DesignRow(study_id=study_id, kind=kind, parameters=parameters or {},
-                           factor_names=list(factor_names), coded_matrix=coded_matrix,
-                           external=external, created_unix_s=now)
-        session.add(design)
-        session.flush()
-        session.add_all(RunRow(design_id=design.id, std_order=r.std_order,
-                               run_order=r.run_order, coded=r.coded, actual=r.actual,
-                               seed=r.seed, external=external, max_attempts=max_attempts,
-                               queued_unix_s=now) for r in runs)
-        return design.id
+        return add_design(session, study_id, spec)
 
 
 def design_runs(db: Database, design_id: int) -> list[dict]:
@@ -85,8 +101,26 @@ def design_runs(db: Database, design_id: int) -> list[dict]:
         return [{"id": run.id, "std_order": run.std_order, "run_order": run.run_order,
                  "state": run.state, "attempt": run.attempt, "coded": run.coded,
                  "actual": run.actual, "seed": run.seed, "progress": run.progress,
-                 "last_error": run.last_error, "responses": responses}
+                 "last_error": run.last_error, "responses": responses,
+                 "started_unix_s": run.started_unix_s, "finished_unix_s": run.finished_unix_s}
                 for run, responses in rows]
+
+
+def run_results(db: Database, design_id: int) -> list[dict]:
+    """Every run of a design in standard order with its full result (curve, provenance)."""
+    with db.read() as session:
+        rows = session.execute(
+            select(RunRow, ResultRow).outerjoin(ResultRow, ResultRow.run_id == RunRow.id)
+            .where(RunRow.design_id == design_id).order_by(RunRow.std_order)).all()
+        return [{"id": run.id, "design_id": design_id, "std_order": run.std_order,
+                 "state": run.state, "attempt": run.attempt, "coded": run.coded,
+                 "actual": run.actual, "seed": run.seed, "last_error": run.last_error,
+                 "started_unix_s": run.started_unix_s, "finished_unix_s": run.finished_unix_s,
+                 "responses": result.responses if result else None,
+                 "curve": result.curve if result else {},
+                 "bond_breaks": result.bond_breaks if result else {},
+                 "engine_version": result.engine_version if result else None}
+                for run, result in rows]
 
 
 def run_attempts(db: Database, run_id: int) -> list[dict]:
@@ -191,7 +225,16 @@ def design_ids(db: Database, study_id: int) -> list[int]:
 
 
 def study_of_design(db: Database, design_id: int) -> dict:
-    """The study (material, specimen, rig, measurements) that a design belongs to."""
+    """The study (material, specimen, rig, measurements) that a design's runs simulate.
+
+    A design's ``parameters["study_overrides"]`` (e.g. ``{"rig": {"kind": "tension"}}``)
+    replaces those sections' keys for its runs: a validation test at another rig.
+    """
     with db.read() as session:
         design = session.get(DesignRow, design_id)
-        return study_dict(session.get(Study, design.study_id)) if design else {}
+        if design is None:
+            return {}
+        study = study_dict(session.get(Study, design.study_id))
+        for section, values in (design.parameters.get("study_overrides") or {}).items():
+            study[section] = {**(study.get(section) or {}), **values}
+        return study

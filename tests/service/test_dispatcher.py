@@ -12,6 +12,7 @@ from service.dispatcher import Dispatcher
 from service.executor import local_client
 from storage.queue import RunQueue
 from storage.studies import (
+    DesignSpec,
     FactorSpec,
     RunSpec,
     create_design,
@@ -30,7 +31,8 @@ def queue_design(db, coded_a: list[float], **actual) -> int:
     runs = [RunSpec(i + 1, i + 1, {"A": a, "B": -1.0},
                     {"A": 1.5 + a / 2, "B": 1.0, **actual}, 7 + i)
             for i, a in enumerate(coded_a)]
-    return create_design(db, study, "user", ["A", "B"], [[a, -1.0] for a in coded_a], runs)
+    return create_design(db, study, DesignSpec("user", ["A", "B"],
+                                               [[a, -1.0] for a in coded_a], runs))
 
 
 def wait_until(condition, timeout_s: float, dispatcher: Dispatcher | None = None):

@@ -1,0 +1,174 @@
+"""``bondcal calibrate`` and ``bondcal report``: campaigns from the command line.
+
+A campaign file is YAML (or JSON) with a ``study`` (the body of ``POST /studies``)
+and a ``campaign`` (the body of ``POST /studies/{id}/campaigns``)::
+
+    study:
+      name: two-layer stem
+      factors: [{name: core_core_normal_stiffness, unit: N/m^3, low: 1.8e11, high: 9.81e11}, ...]
+      specimen: {fidelity: test}
+      rig: {kind: three-point-bending}
+      measured: {peak_force_n: 628}
+    campaign:
+      specimens: 4
+      screening: {rule: p-value}
+
+A study of that name that exists already is reused when its factors are the same.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import yaml
+
+from service.client import API, ClientError, request_json
+
+FINISHED = ("succeeded", "failed", "cancelled")
+
+
+def load_campaign_file(path: str | Path) -> tuple[dict, dict]:
+    """The ``study`` and ``campaign`` bodies of a campaign file; ClientError if malformed."""
+    try:
+        content = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as err:
+        raise ClientError(f"cannot read the campaign file {path}: {err}") from None
+    if not isinstance(content, dict) or not isinstance(content.get("study"), dict):
+        raise ClientError(f"{path}: a campaign file needs a 'study' mapping")
+    campaign = content.get("campaign") or {}
+    if not isinstance(campaign, dict):
+        raise ClientError(f"{path}: 'campaign' must be a mapping")
+    return content["study"], campaign
+
+
+def study_id_for(client: httpx.Client, study: dict) -> int:
+    """Create the study, or reuse the one of that name when its factors match."""
+    try:
+        return request_json(client, "POST", f"{API}/studies", json=study)["id"]
+    except ClientError as err:
+        if "HTTP 409" not in str(err):
+            raise
+    offset = 0
+    while True:
+        page = request_json(client, "GET", f"{API}/studies",
+                            params={"limit": 500, "offset": offset})
+        for existing in page["items"]:
+            if existing["name"] == study["name"]:
+                same = [(f["name"], f["low"], f["high"]) for f in existing["factors"]] == \
+                       [(f["name"], float(f["low"]), float(f["high"])) for f in study["factors"]]
+                if not same:
+                    raise ClientError(f"a study named {study['name']!r} exists with other "
+                                      "factors; rename the study")
+                return existing["id"]
+        offset += 500
+        if offset >= page["total"]:
+            raise ClientError(f"study {study['name']!r} exists but cannot be found")
+
+
+def follow_campaign(client: httpx.Client, campaign_id: int, interval_s: float = 2.0,
+                    file=None) -> dict:
+    """Poll a campaign until it ends, with a tqdm bar of runs finished and the stage."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=1, desc=f"campaign {campaign_id}", unit="run", file=file or sys.stderr,
+               bar_format="{desc}: {n}/{total} runs [{elapsed}{postfix}]")
+    try:
+        while True:
+            campaign = request_json(client, "GET", f"{API}/campaigns/{campaign_id}")
+            bar.total = max(1, campaign["runs"]["total"])
+            bar.n = campaign["runs"]["finished"]
+            expected = campaign["expected_wall_s"]
+            bar.set_postfix({"stage": campaign["stage"],
+                             "expected": f"{expected:.0f} s" if expected else "timing"})
+            if campaign["state"] in FINISHED:
+                return campaign
+            time.sleep(interval_s)
+    finally:
+        bar.close()
+
+
+def write_report(client: httpx.Client, campaign_id: int, fmt: str, output: Path) -> list[Path]:
+    """Fetch the report and write it: ``report.html``, ``report.json`` or one CSV per table."""
+    output.mkdir(parents=True, exist_ok=True)
+    content = request_json(client, "GET", f"{API}/campaigns/{campaign_id}/report")
+    if fmt == "json":
+        path = output / "report.json"
+        path.write_text(json.dumps(content, indent=2))
+        return [path]
+    if fmt == "csv":
+        from service.report import csv_table
+
+        paths = []
+        for name, rows in content["tables"].items():
+            path = output / f"{name}.csv"
+            path.write_text(csv_table(rows))
+            paths.append(path)
+        return paths
+    try:
+        response = client.get(f"{API}/campaigns/{campaign_id}/report",
+                              params={"format": "html"}, timeout=120)
+    except httpx.HTTPError as err:
+        raise ClientError(f"cannot fetch the HTML report: {err}") from None
+    if response.is_error:
+        raise ClientError(f"HTML report: HTTP {response.status_code}")
+    path = output / "report.html"
+    path.write_text(response.text, encoding="utf-8")
+    return [path]
+
+
+def calibrate(client: httpx.Client, path: str | Path, output: Path | None,
+              interval_s: float = 2.0) -> dict:
+    """Create the study and campaign of a campaign file, follow it, write its reports."""
+    study, body = load_campaign_file(path)
+    study_id = study_id_for(client, study)
+    campaign = request_json(client, "POST", f"{API}/studies/{study_id}/campaigns", json=body)
+    print(f"campaign {campaign['id']} started on study {study_id}", file=sys.stderr)
+    campaign = follow_campaign(client, campaign["id"], interval_s)
+    if output is not None:
+        for fmt in ("html", "json", "csv"):
+            write_report(client, campaign["id"], fmt, output)
+    return campaign
+
+
+def print_summary(report: dict) -> None:
+    """The campaign's outcome in a few lines."""
+    campaign, outputs = report["campaign"], report["outputs"]
+    print(f"campaign {campaign['id']}: {campaign['state']} (stage {campaign['stage']})")
+    if campaign.get("error"):
+        print(f"  error: {campaign['error']}")
+    screening = outputs.get("screening")
+    if screening:
+        print(f"  screening: significant ({screening['rule']}) "
+              f"{', '.join(screening['significant']) or 'none'}; going on "
+              f"{', '.join(screening['chosen'])}")
+        for note in screening["notes"]:
+            print(f"    {note}")
+    ascent = outputs.get("ascent") or {}
+    if "best_step" in ascent:
+        print(f"  ascent: best step {ascent['best_step']} of {len(ascent['steps'])}")
+    optimum = outputs.get("optimum")
+    if optimum:
+        print("  optimum: " + ", ".join(f"{k} = {v:.4g}"
+                                        for k, v in optimum["parameters"].items()))
+        print(f"    predicted {optimum['predicted']:.4g}")
+    verification = outputs.get("verification")
+    if verification:
+        for run in verification["runs"]:
+            kind = "calibration" if run["calibration_packing"] else "new"
+            print(f"  verification, {kind} packing {run['seed']}: {run['value']:.4g}, "
+                  f"relative error {run['relative_error_percent']:.2f} %")
+        for key in ("calibration_packings", "new_packings", "all"):
+            if key in verification:
+                s = verification[key]
+                print(f"  {key.replace('_', ' ')}: mean {s['mean']:.4g}, relative error "
+                      f"{s['relative_error_percent']:.2f} % (n = {s['n']})")
+    for test in outputs.get("validation", []):
+        print(f"  validation {test['name']}: mean {test['mean']:.4g} against "
+              f"{test['measured']:.4g}, relative error {test['relative_error_percent']:.2f} %")
+    wall = outputs.get("wall_s")
+    if wall:
+        print(f"  wall time: expected {wall['expected']:.0f} s, real {wall['real']:.0f} s")

@@ -1,0 +1,153 @@
+"""Campaigns through the real HTTP API on the smooth stand-in surface: every stage, the
+validation of the request, and a service killed mid-campaign that finishes with no
+duplicate runs."""
+
+import os
+import signal
+import time
+
+import httpx
+import pytest
+
+from storage import studies
+from storage.database import Database
+from tests.service.server import start_server
+
+SURFACE = "tests.service.standin:campaign_surface"
+STUDY = {"name": "stand-in stem", "factors": [
+    {"name": "A", "unit": "N/m^3", "low": 1.8e11, "high": 9.81e11},
+    {"name": "B", "unit": "N/m^3", "low": 1.7e10, "high": 9.71e10},
+    {"name": "C", "unit": "Pa", "low": 6.5e7, "high": 3.1e8},
+    {"name": "H", "unit": "Pa", "low": 5.4e5, "high": 2.8e6}],
+    "measured": {"Fb_N": 470.0}}
+CAMPAIGN = {"response": "Fb_N", "specimens": 2, "seed": 3,
+            "verification": {"extra_specimens": 2}}
+
+
+def wait_campaign(base, campaign_id, until, timeout_s=120):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        campaign = httpx.get(f"{base}/api/v1/campaigns/{campaign_id}").json()
+        if until(campaign):
+            return campaign
+        time.sleep(0.1)
+    raise AssertionError(f"campaign {campaign_id} did not get there: {campaign}")
+
+
+def stop(process):
+    os.killpg(process.pid, signal.SIGTERM)
+    process.wait(30)
+
+
+@pytest.fixture
+def service(tmp_path):
+    process, base = start_server(tmp_path, "--simulator", SURFACE)
+    yield base
+    stop(process)
+
+
+def test_a_campaign_runs_every_stage_and_hits_the_target(service):
+    study = httpx.post(f"{service}/api/v1/studies", json=STUDY).json()
+    created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=CAMPAIGN)
+    assert created.status_code == 201, created.text
+    campaign = wait_campaign(service, created.json()["id"],
+                             lambda c: c["state"] != "running")
+    assert campaign["state"] == "succeeded", campaign["error"]
+    assert campaign["expected_wall_s"] > 0
+    report = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report").json()
+    outputs = report["outputs"]
+    # H has no effect on the surface; A, B and C do, and the screening finds them.
+    assert set(outputs["screening"]["chosen"]) == {"A", "B", "C"}
+    assert outputs["screening"]["direction"] == "ascent"
+    steps = outputs["ascent"]["steps"]
+    errors = [s["relative_error_percent"] for s in steps]
+    best = outputs["ascent"]["best_step"]
+    assert errors[best - 1] == min(errors[:best + 1])
+    assert {f["name"] for f in outputs["ascent"]["next_levels"]} == {"A", "B", "C"}
+    anova = {r["source"]: r for r in outputs["box_behnken"]["analysis"]["anova"]}
+    assert anova["A:B"]["p_value"] < 0.05 and anova["A^2"]["p_value"] < 0.05
+    # The fitted coded A:B coefficient is the surface's 30 N per coded unit pair, rescaled
+    # to the Box–Behnken levels' half-ranges.
+    levels = {f["name"]: f for f in outputs["ascent"]["next_levels"]}
+    half = {n: (f["high"] - f["low"]) / 2 for n, f in levels.items()}
+    coded = {c["term"]: c["estimate"] for c in
+             outputs["box_behnken"]["analysis"]["coefficients"]["coded"]}
+    assert coded["A:B"] == pytest.approx(30 * half["A"] / 2e11 * half["B"] / 2e10, rel=1e-6)
+    assert outputs["optimum"]["predicted"] == pytest.approx(470.0, rel=1e-3)
+    verification = outputs["verification"]
+    assert verification["calibration_packings"]["n"] == 2
+    assert verification["new_packings"]["n"] == 2
+    assert abs(verification["calibration_packings"]["mean"] - 470.0) < 0.05 * 470.0
+    assert set(report["tables"]) >= {"screening_effects", "ascent_steps",
+                                     "box_behnken_anova", "verification", "provenance"}
+
+
+@pytest.mark.parametrize("body, field", [
+    ({"target": 0.0}, "target"),
+    ({"factors": ["A", "Z"]}, "factors"),
+    ({"screening": {"min_factors": 5, "max_factors": 4}}, "screening"),
+    ({"specimens": 0}, "specimens"),
+    ({"ascent": {"hold": {"Q": 1.0}}}, "factors"),
+])
+def test_a_bad_campaign_is_refused_naming_the_field(service, body, field):
+    study = httpx.post(f"{service}/api/v1/studies", json=STUDY).json()
+    before = httpx.get(f"{service}/api/v1/campaigns").json()["items"]
+    reply = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns",
+                       json={"response": "Fb_N", **body})
+    assert reply.status_code == 422
+    assert reply.headers["content-type"].startswith("application/problem+json")
+    assert field in reply.json()["detail"]
+    assert httpx.get(f"{service}/api/v1/campaigns").json()["items"] == before
+
+
+def test_a_campaign_survives_a_killed_service_without_duplicate_runs(tmp_path):
+    env = {"BONDCAL_STANDIN_DELAY_S": "0.3", "BONDCAL_LEASE_S": "2"}
+    process, base = start_server(tmp_path, "--simulator", SURFACE, env=env)
+    try:
+        study = httpx.post(f"{base}/api/v1/studies", json=STUDY).json()
+        campaign = httpx.post(f"{base}/api/v1/studies/{study['id']}/campaigns",
+                              json=CAMPAIGN).json()
+        wait_campaign(base, campaign["id"], lambda c: c["stage"] == "box-behnken"
+                      and c["runs"]["counts"].get("running", 0) > 0)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait(30)
+    process, base = start_server(tmp_path, "--simulator", SURFACE, env=env)
+    try:
+        done = wait_campaign(base, campaign["id"], lambda c: c["state"] != "running")
+    finally:
+        stop(process)
+    assert done["state"] == "succeeded", done["error"]
+    db = Database(f"sqlite:///{tmp_path / 'api.sqlite3'}")
+    ids = [d for stage in done["designs"].values() for d in stage]
+    assert sorted(ids) == studies.design_ids(db, study["id"])
+    assert [len(done["designs"][s]) for s in ("timing", "screening", "box-behnken",
+                                              "verification")] == [1, 1, 1, 1]
+    for design_id in ids:
+        runs = studies.design_runs(db, design_id)
+        results = studies.results_of(db, design_id)
+        assert all(r["state"] == "succeeded" for r in runs)
+        assert sorted(r["run_id"] for r in results) == sorted(r["id"] for r in runs)
+    retried = [r for d in ids for r in studies.design_runs(db, d) if r["attempt"] > 1]
+    assert retried, "the kill should have interrupted at least one run"
+    db.dispose()
+
+
+def test_the_first_order_path_follows_the_screening_gradient(service):
+    study = httpx.post(f"{service}/api/v1/studies", json=STUDY).json()
+    body = {**CAMPAIGN, "ascent": {"method": "first-order", "step_coded": 0.4}}
+    created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=body)
+    campaign = wait_campaign(service, created.json()["id"], lambda c: c["state"] != "running")
+    assert campaign["state"] == "succeeded", campaign["error"]
+    outputs = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report").json()["outputs"]
+    effects = {e["term"]: e["effect"] for e in outputs["screening"]["analysis"]["effects"]}
+    chosen = outputs["screening"]["chosen"]
+    design_id = campaign["designs"]["ascent"][0]
+    runs = httpx.get(f"{service}/api/v1/designs/{design_id}/runs").json()["items"]
+    step = max(runs, key=lambda r: r["std_order"])["coded"]
+    distance = sum(step[n] ** 2 for n in chosen) ** 0.5
+    gradient = sum(effects[n] ** 2 for n in chosen) ** 0.5
+    for name in chosen:
+        assert step[name] / distance == pytest.approx(effects[name] / gradient, rel=1e-9)
+    assert distance == pytest.approx(0.4 * (5 - 1), rel=1e-9)
+    assert abs(outputs["verification"]["calibration_packings"]["mean"] - 470) < 0.05 * 470
