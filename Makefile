@@ -26,6 +26,7 @@ test: $(STAMP) lint
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.run
 	$(BIN)/python -m benchmarks.service
+	$(BIN)/python -m benchmarks.cluster
 	$(BIN)/python -m service.cli bench dem
 
 serve: $(STAMP)

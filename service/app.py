@@ -20,6 +20,7 @@ import pandas as pd
 from fastapi import Depends, FastAPI, HTTPException, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, StreamingResponse
+from pydantic import ValidationError
 from sqlalchemy.exc import IntegrityError
 
 from doe.analysis import analyze_table
@@ -29,7 +30,7 @@ from doe.errors import DataError, DoeError, Problem
 from service.campaign import CampaignDriver, campaign_settings, campaign_status
 from service.design_factory import build_design
 from service.report import campaign_report, csv_table, html_report
-from service.schemas import AnalysisIn, CampaignIn, DesignIn, ResultIn, StudyIn
+from service.schemas import AnalysisIn, CampaignIn, DesignIn, ResultIn, StudyIn, ValidationIn
 from service.tables import parse_csv_text
 from storage import campaigns, studies
 from storage.database import Database
@@ -373,6 +374,13 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     def create_campaign(study_id: Id, body: CampaignIn):
         """Start a calibration campaign; the service advances it stage by stage."""
         study = found(studies.get_study(database, study_id), "study", study_id)
+        if body.validation is None:
+            try:
+                body.validation = [ValidationIn.model_validate(v) for v in
+                                   (study["measured"] or {}).get("validation", [])]
+            except ValidationError as err:
+                raise HTTPException(422, f"study {study_id} measured.validation: "
+                                         f"{err.errors()[0]['msg']}") from None
         settings = campaign_settings(body.model_dump(), study)
         campaign_id = campaigns.create_campaign(database, study_id, settings, "timing")
         return campaign_status(database, campaigns.get_campaign(database, campaign_id))
@@ -392,11 +400,14 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     def cancel_campaign(campaign_id: Id):
         campaign = found(campaigns.get_campaign(database, campaign_id), "campaign",
                          campaign_id)
-        if campaign["state"] == "running":
-            campaigns.advance(database, campaign_id, campaign["version"], state="cancelled")
-            for ids in campaign["designs"].values():
-                for design_id in ids:
-                    queue.cancel_design(design_id)
+        while campaign["state"] == "running":
+            if campaigns.advance(database, campaign_id, campaign["version"],
+                                 state="cancelled") is not None:
+                for ids in campaign["designs"].values():
+                    for design_id in ids:
+                        queue.cancel_design(design_id)
+                break
+            campaign = campaigns.get_campaign(database, campaign_id)
         return campaign_status(database, campaigns.get_campaign(database, campaign_id))
 
     @app.get(f"{api}/campaigns/{{campaign_id}}/report", dependencies=guard)

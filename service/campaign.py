@@ -100,9 +100,7 @@ def campaign_settings(body: dict, study: dict) -> dict:
     if not isinstance(target, int | float) or target == 0:
         raise CampaignError(f"target: give a non-zero target, or a measured value for "
                             f"{body['response']!r} in the study")
-    validation = body.get("validation")
-    if validation is None:
-        validation = (study.get("measured") or {}).get("validation", [])
+    validation = body.get("validation") or []
     if len(factors) < 2:
         raise CampaignError("factors: a screening needs at least 2 factors")
     return jsonable({**body, "factors": list(factors), "target": float(target),
@@ -468,6 +466,13 @@ def finish_verification(study: dict, settings: dict, runs_by_design: dict[int, l
                          "wall_s": {"expected": campaign["expected_wall_s"], "real": wall}})
 
 
+def _reason(error: Exception) -> str:
+    if isinstance(error, DoeError):
+        return str(error)
+    log.exception("campaign stage failed")
+    return f"internal error {type(error).__name__}: {error}"
+
+
 class CampaignDriver(BackgroundLoop):
     """Advances every running campaign; a thread of the service process.
 
@@ -489,36 +494,44 @@ class CampaignDriver(BackgroundLoop):
             self.advance(campaign_id)
 
     def advance(self, campaign_id: int) -> None:
-        """Start the current stage's designs, or finish the stage once they are done."""
+        """Start the current stage's designs, or finish the stage once they are done.
+
+        Reading the database may fail transiently and is retried on the next pass; the
+        stage logic itself is deterministic, so an error there fails the campaign with
+        its reason instead of repeating forever.
+        """
         campaign = campaigns.get_campaign(self.db, campaign_id)
         if campaign is None or campaign["state"] != "running":
             return
         study = studies.get_study(self.db, campaign["study_id"])
         settings, stage, version = campaign["settings"], campaign["stage"], campaign["version"]
-        try:
-            ids = campaign["designs"].get(stage, [])
-            if not ids:
-                specs = self._start(stage, study, settings, campaign)
-                campaigns.advance(self.db, campaign_id, version,
-                                  new_designs=[(stage, s) for s in specs])
-                return
-            designs = {d: studies.get_design(self.db, d) for d in ids}
-            if any(d["finished_fraction"] < 1.0 for d in designs.values()):
-                return
-            runs_by_design = {d: studies.run_results(self.db, d) for d in ids}
-            unfinished = [r for runs in runs_by_design.values() for r in runs
-                          if r["state"] != "succeeded"]
-            if unfinished:
-                run = unfinished[0]
-                campaigns.advance(self.db, campaign_id, version, state="failed",
-                                  error=f"stage {stage}: run {run['id']} {run['state']}: "
-                                        f"{run['last_error']}")
-                return
-            outcome = self._finish(stage, study, settings, campaign, runs_by_design, designs)
-        except DoeError as err:
+
+        def fail(reason: str) -> None:
             campaigns.advance(self.db, campaign_id, version, state="failed",
-                              error=f"stage {stage}: {err}")
+                              error=f"stage {stage}: {reason}")
+
+        ids = campaign["designs"].get(stage, [])
+        if not ids:
+            try:
+                specs = self._start(stage, study, settings, campaign)
+            except Exception as err:
+                return fail(_reason(err))
+            campaigns.advance(self.db, campaign_id, version,
+                              new_designs=[(stage, s) for s in specs])
             return
+        designs = {d: studies.get_design(self.db, d) for d in ids}
+        if any(d["finished_fraction"] < 1.0 for d in designs.values()):
+            return
+        runs_by_design = {d: studies.run_results(self.db, d) for d in ids}
+        unfinished = [r for runs in runs_by_design.values() for r in runs
+                      if r["state"] != "succeeded"]
+        if unfinished:
+            run = unfinished[0]
+            return fail(f"run {run['id']} {run['state']}: {run['last_error']}")
+        try:
+            outcome = self._finish(stage, study, settings, campaign, runs_by_design, designs)
+        except Exception as err:
+            return fail(_reason(err))
         done = outcome.next_stage is None and not outcome.more_designs
         campaigns.advance(self.db, campaign_id, version, outputs=outcome.outputs,
                           stage=outcome.next_stage or ("done" if done else None),

@@ -1,6 +1,6 @@
 """The ``bondcal`` command line: statistics (``analyze``, ``optimize``, ``demo``), the service
-(``serve``, ``watch``, ``submit``, ``calibrate``, ``report``) and the DEM engine
-(``simulate``, ``bench dem``)."""
+(``serve``, ``watch``, ``submit``, ``calibrate``, ``report``), its cluster roles
+(``scheduler``, ``worker``, ``health``) and the DEM engine (``simulate``, ``bench dem``)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import pandas as pd
 from doe.analysis import DESIGN_KINDS, MODELS, analyze_table, optimize_table
 from doe.dataset import block_labels, numeric_table, split_columns
 from doe.errors import DataError, DoeError
-from service import cli_dem
+from service import cli_cluster, cli_dem
 from service.tables import read_levels, read_raw_csv
 
 EXIT_BAD_INPUT = 2
@@ -170,6 +170,19 @@ def cmd_serve(args) -> int:
         scheduler=args.scheduler or os.environ.get("BONDCAL_SCHEDULER") or None,
         api_token=os.environ.get("BONDCAL_API_TOKEN") or None,
         lease_s=float(os.environ.get("BONDCAL_LEASE_S", "30")))
+    loopback = args.host in ("localhost", "::1") or args.host.startswith("127.")
+    if not loopback and not settings.api_token:
+        print(f"error: serving on {args.host} (beyond loopback) needs BONDCAL_API_TOKEN",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if settings.scheduler:
+        from service.executor import InsecureSchedulerError, security_for
+
+        try:
+            security_for(settings.scheduler)
+        except InsecureSchedulerError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level="warning")
     return 0
 
@@ -344,8 +357,9 @@ def build_parser() -> argparse.ArgumentParser:
                                           "default: ./bondcal.sqlite3)")
     serve.add_argument("--workers", type=int, help="local worker processes (env "
                                                    "BONDCAL_WORKERS; default: one per core)")
-    serve.add_argument("--scheduler", help="tcp://HOST:PORT of an existing Dask scheduler "
-                                           "(env BONDCAL_SCHEDULER)")
+    serve.add_argument("--scheduler", help="an existing Dask scheduler: tls://HOST:PORT, or "
+                                           "tcp://127.0.0.1:PORT on loopback (env "
+                                           "BONDCAL_SCHEDULER)")
     serve.add_argument("--simulator", help="module:function of the simulator (env "
                                            f"BONDCAL_SIMULATOR; default {DEFAULT_SIMULATOR})")
     serve.set_defaults(handler=cmd_serve)
@@ -409,6 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
     client(report)
     report.set_defaults(handler=cmd_report)
     cli_dem.add_commands(sub)
+    cli_cluster.add_commands(sub, DEFAULT_URL)
     return parser
 
 

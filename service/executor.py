@@ -20,6 +20,7 @@ from pathlib import Path
 import dask
 from distributed import Client, LocalCluster
 from distributed.diagnostics.plugin import WorkerPlugin
+from distributed.security import Security
 
 DASK_SETTINGS = {"distributed.scheduler.allowed-failures": 0}
 
@@ -61,7 +62,41 @@ def local_client(workers: int | None = None) -> Client:
         return _prepared(Client(cluster))
 
 
+class InsecureSchedulerError(ValueError):
+    """A scheduler beyond loopback was named without TLS (or TLS is half configured)."""
+
+
+TLS_FILES = {"ca_file": "BONDCAL_DASK_TLS_CA_FILE", "cert": "BONDCAL_DASK_TLS_CERT",
+             "key": "BONDCAL_DASK_TLS_KEY"}
+
+
+def security_for(address: str) -> Security | None:
+    """The Dask security settings that ``address`` needs, or a refusal.
+
+    ``tls://`` needs the CA, certificate and key files named by ``BONDCAL_DASK_TLS_CA_FILE``,
+    ``BONDCAL_DASK_TLS_CERT`` and ``BONDCAL_DASK_TLS_KEY``.  Plain ``tcp://`` is accepted
+    only on loopback (127.0.0.0/8, ::1, localhost): runs and results would otherwise cross
+    the network readable and forgeable by anyone on it.
+    """
+    scheme, _, rest = address.partition("://")
+    host = rest.rsplit(":", 1)[0].strip("[]") if rest else ""
+    if scheme == "tls":
+        files = {key: os.environ.get(name) for key, name in TLS_FILES.items()}
+        missing = [TLS_FILES[k] for k, v in files.items() if not v or not Path(v).is_file()]
+        if missing:
+            raise InsecureSchedulerError(f"scheduler {address}: TLS needs the files named by "
+                                         f"{', '.join(missing)}")
+        return Security(tls_ca_file=files["ca_file"], tls_client_cert=files["cert"],
+                        tls_client_key=files["key"], require_encryption=True)
+    loopback = host in ("localhost", "::1") or host.startswith("127.")
+    if scheme in ("tcp", "") and loopback:
+        return None
+    raise InsecureSchedulerError(f"scheduler {address}: only tls:// is accepted beyond "
+                                 "loopback (see docs/scale-out.md)")
+
+
 def remote_client(address: str) -> Client:
-    """A client of an existing Dask scheduler at ``address``."""
+    """A client of an existing Dask scheduler at ``address`` (TLS beyond loopback)."""
+    security = security_for(address)
     with dask.config.set(DASK_SETTINGS):
-        return _prepared(Client(address))
+        return _prepared(Client(address, security=security))

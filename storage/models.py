@@ -8,6 +8,7 @@ from typing import Any, ClassVar
 
 from sqlalchemy import (
     JSON,
+    BigInteger,
     Boolean,
     CheckConstraint,
     Float,
@@ -95,7 +96,7 @@ class RunRow(Base):
     run_order: Mapped[int] = mapped_column(Integer)
     coded: Mapped[dict[str, Any]] = mapped_column()
     actual: Mapped[dict[str, Any]] = mapped_column()
-    seed: Mapped[int] = mapped_column(Integer)
+    seed: Mapped[int] = mapped_column(BigInteger)
     external: Mapped[bool] = mapped_column(Boolean, default=False)
     state: Mapped[str] = mapped_column(String(12), default="queued")
     attempt: Mapped[int] = mapped_column(Integer, default=0)

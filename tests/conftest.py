@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+import uuid
 from decimal import Decimal
 from pathlib import Path
 
@@ -38,13 +40,79 @@ def seed_table():
     return lambda stem: pd.read_csv(SEED / f"{stem}.csv")
 
 
-@pytest.fixture
-def database(tmp_path):
-    """A migrated SQLite database file (WAL) of its own for each test."""
+POSTGRES_URL = os.environ.get("BONDCAL_TEST_POSTGRES_URL")
+
+
+def _postgres_database(name: str) -> str:
+    """A new, empty PostgreSQL database on the test server; returns its URL."""
+    from sqlalchemy import create_engine, text
+    from sqlalchemy.engine import make_url
+
+    admin = create_engine(POSTGRES_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as connection:
+        connection.execute(text(f'DROP DATABASE IF EXISTS "{name}"'))
+        connection.execute(text(f'CREATE DATABASE "{name}"'))
+    admin.dispose()
+    return make_url(POSTGRES_URL).set(database=name).render_as_string(hide_password=False)
+
+
+def _drop_postgres_database(name: str) -> None:
+    from sqlalchemy import create_engine, text
+
+    admin = create_engine(POSTGRES_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as connection:
+        connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+    admin.dispose()
+
+
+def migrated(url: str):
+    """A Database at ``url`` with the schema migrated to head."""
     from storage.database import Database
     from storage.migrate import upgrade
 
-    db = Database(f"sqlite:///{tmp_path / 'bondcal.sqlite3'}")
+    db = Database(url)
     upgrade(db)
+    return db
+
+
+@pytest.fixture
+def sqlite_database(tmp_path):
+    """A migrated SQLite database file (WAL) of its own for each test."""
+    db = migrated(f"sqlite:///{tmp_path / 'bondcal.sqlite3'}")
+    yield db
+    db.dispose()
+
+
+def _postgres_or_skip():
+    if not POSTGRES_URL:
+        message = "BONDCAL_TEST_POSTGRES_URL is not set"
+        if os.environ.get("BONDCAL_REQUIRE_POSTGRES"):
+            pytest.fail(message)
+        pytest.skip(message)
+    name = f"bondcal_test_{uuid.uuid4().hex[:12]}"
+    db = migrated(_postgres_database(name))
+    yield db
+    db.dispose()
+    _drop_postgres_database(name)
+
+
+@pytest.fixture
+def postgres_database():
+    """A migrated PostgreSQL database of its own (see :func:`database`)."""
+    yield from _postgres_or_skip()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database(request, tmp_path):
+    """A migrated database of its own for each test, on SQLite and on PostgreSQL.
+
+    PostgreSQL needs ``BONDCAL_TEST_POSTGRES_URL`` (an admin URL, see .ci/start-postgres);
+    without it those cases are skipped, unless ``BONDCAL_REQUIRE_POSTGRES`` makes that a
+    failure (as in CI).
+    """
+    if request.param == "postgresql":
+        yield from _postgres_or_skip()
+        return
+    db = migrated(f"sqlite:///{tmp_path / 'bondcal.sqlite3'}")
     yield db
     db.dispose()

@@ -100,9 +100,13 @@ def test_a_bad_campaign_is_refused_naming_the_field(service, body, field):
     assert httpx.get(f"{service}/api/v1/campaigns").json()["items"] == before
 
 
-def test_a_campaign_survives_a_killed_service_without_duplicate_runs(tmp_path):
+def test_a_campaign_survives_a_killed_service_without_duplicate_runs(database, tmp_path):
+    """On SQLite and on PostgreSQL: kill -9 of the whole service in the Box–Behnken stage."""
     env = {"BONDCAL_STANDIN_DELAY_S": "0.3", "BONDCAL_LEASE_S": "2"}
-    process, base = start_server(tmp_path, "--simulator", SURFACE, env=env)
+    url = database.url
+    database.dispose()
+    process, base = start_server(tmp_path, "--simulator", SURFACE, "--database", url,
+                                 env=env)
     try:
         study = httpx.post(f"{base}/api/v1/studies", json=STUDY).json()
         campaign = httpx.post(f"{base}/api/v1/studies/{study['id']}/campaigns",
@@ -112,13 +116,14 @@ def test_a_campaign_survives_a_killed_service_without_duplicate_runs(tmp_path):
     finally:
         os.killpg(process.pid, signal.SIGKILL)
         process.wait(30)
-    process, base = start_server(tmp_path, "--simulator", SURFACE, env=env)
+    process, base = start_server(tmp_path, "--simulator", SURFACE, "--database", url,
+                                 env=env)
     try:
         done = wait_campaign(base, campaign["id"], lambda c: c["state"] != "running")
     finally:
         stop(process)
     assert done["state"] == "succeeded", done["error"]
-    db = Database(f"sqlite:///{tmp_path / 'api.sqlite3'}")
+    db = Database(url)
     ids = [d for stage in done["designs"].values() for d in stage]
     assert sorted(ids) == studies.design_ids(db, study["id"])
     assert [len(done["designs"][s]) for s in ("timing", "screening", "box-behnken",
@@ -151,3 +156,33 @@ def test_the_first_order_path_follows_the_screening_gradient(service):
         assert step[name] / distance == pytest.approx(effects[name] / gradient, rel=1e-9)
     assert distance == pytest.approx(0.4 * (5 - 1), rel=1e-9)
     assert abs(outputs["verification"]["calibration_packings"]["mean"] - 470) < 0.05 * 470
+
+
+def test_a_study_with_malformed_validation_tests_is_refused(service):
+    study = httpx.post(f"{service}/api/v1/studies", json={
+        **STUDY, "measured": {"Fb_N": 470.0, "validation": [{"name": "tension"}]}}).json()
+    reply = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns",
+                       json={"response": "Fb_N"})
+    assert reply.status_code == 422
+    assert "measured.validation" in reply.json()["detail"]
+
+
+def test_a_cancelled_campaign_stops_and_leaves_no_queued_run(tmp_path):
+    process, base = start_server(tmp_path, "--simulator", SURFACE,
+                                 env={"BONDCAL_STANDIN_DELAY_S": "0.5"})
+    try:
+        study = httpx.post(f"{base}/api/v1/studies", json=STUDY).json()
+        campaign = httpx.post(f"{base}/api/v1/studies/{study['id']}/campaigns",
+                              json=CAMPAIGN).json()
+        wait_campaign(base, campaign["id"], lambda c: c["stage"] == "screening"
+                      and c["runs"]["total"] > 1)
+        cancelled = httpx.post(f"{base}/api/v1/campaigns/{campaign['id']}/cancel").json()
+        assert cancelled["state"] == "cancelled"
+        final = wait_campaign(base, campaign["id"],
+                              lambda c: c["runs"]["finished"] == c["runs"]["total"])
+        time.sleep(1.0)
+        again = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}").json()
+    finally:
+        stop(process)
+    assert final["runs"]["counts"].get("cancelled", 0) > 0
+    assert "queued" not in again["runs"]["counts"] and again["stage"] == "screening"

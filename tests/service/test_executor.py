@@ -1,6 +1,9 @@
-"""The embedded worker pool gives each worker process its own numba cache directory."""
+"""The embedded worker pool gives each worker process its own numba cache directory; a
+remote scheduler beyond loopback needs TLS."""
 
 import os
+
+import pytest
 
 from service.executor import local_client
 
@@ -20,3 +23,31 @@ def test_each_worker_has_its_own_numba_cache(tmp_path, monkeypatch):
     for env, live, _ in answers.values():
         assert env == live and os.path.dirname(env) == str(tmp_path)
         assert os.path.isdir(env)
+
+
+@pytest.mark.parametrize("address", ["tcp://10.0.0.7:8786", "tcp://scheduler:8786",
+                                     "ws://127.0.0.1:8786"])
+def test_a_plaintext_scheduler_beyond_loopback_is_refused(address, capsys):
+    from service.cli import main
+    from service.executor import InsecureSchedulerError, security_for
+
+    with pytest.raises(InsecureSchedulerError, match="only tls://"):
+        security_for(address)
+    assert main(["serve", "--scheduler", address, "--database", "sqlite://"]) == 2
+    assert "only tls://" in capsys.readouterr().err
+
+
+def test_tls_needs_all_three_files(tmp_path, monkeypatch):
+    from service.executor import InsecureSchedulerError, security_for
+
+    for name in ("ca", "cert", "key"):
+        (tmp_path / name).write_text("-----BEGIN-----")
+    monkeypatch.setenv("BONDCAL_DASK_TLS_CA_FILE", str(tmp_path / "ca"))
+    monkeypatch.setenv("BONDCAL_DASK_TLS_CERT", str(tmp_path / "cert"))
+    monkeypatch.delenv("BONDCAL_DASK_TLS_KEY", raising=False)
+    with pytest.raises(InsecureSchedulerError, match="BONDCAL_DASK_TLS_KEY"):
+        security_for("tls://scheduler.lab:8786")
+    monkeypatch.setenv("BONDCAL_DASK_TLS_KEY", str(tmp_path / "key"))
+    security = security_for("tls://scheduler.lab:8786")
+    assert security.require_encryption and security.tls_client_key == str(tmp_path / "key")
+    assert security_for("tcp://127.0.0.1:8786") is None

@@ -1,4 +1,4 @@
-"""SQLite configuration and the Alembic migration."""
+"""SQLite configuration, and the Alembic migration and constraints on SQLite and PostgreSQL."""
 
 import sqlite3
 
@@ -13,14 +13,15 @@ from storage.models import Base
 from storage.studies import FactorSpec, create_study
 
 
-def test_sqlite_runs_in_wal_mode_with_busy_timeout_and_foreign_keys(database):
-    with database.read() as session:
+def test_sqlite_runs_in_wal_mode_with_busy_timeout_and_foreign_keys(sqlite_database):
+    with sqlite_database.read() as session:
         assert session.execute(text("PRAGMA journal_mode")).scalar() == "wal"
         assert session.execute(text("PRAGMA busy_timeout")).scalar() >= 5000
         assert session.execute(text("PRAGMA foreign_keys")).scalar() == 1
 
 
-def test_write_transactions_take_the_write_lock_at_begin(database, tmp_path):
+def test_write_transactions_take_the_write_lock_at_begin(sqlite_database):
+    database = sqlite_database
     path = database.url.removeprefix("sqlite:///")
     with database.write() as session:
         session.execute(text("SELECT 1"))

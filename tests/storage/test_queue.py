@@ -1,6 +1,7 @@
 """The run queue on a real SQLite file: claims, leases, completions, retries, cancellation."""
 
 import multiprocessing as mp
+import time
 
 import pytest
 
@@ -167,3 +168,30 @@ def test_heartbeat_for_a_wrong_attempt_holds_nothing(database, bad_attempt):
     queue = RunQueue(database)
     (claim,) = queue.claim("w1")
     assert not queue.heartbeat(claim.run_id, bad_attempt).held
+
+
+def test_a_claim_skips_runs_locked_by_another_transaction(postgres_database):
+    """PostgreSQL's row locks (FOR UPDATE SKIP LOCKED); SQLite locks the whole file."""
+    from sqlalchemy import text
+
+    database = postgres_database
+    design = make_design(database, 3)
+    first = min(r["id"] for r in design_runs(database, design))
+    with database.engine.connect() as other:
+        other.execute(text("BEGIN"))
+        other.execute(text("SELECT id FROM runs WHERE id = :id FOR UPDATE"), {"id": first})
+        started = time.monotonic()
+        claims = RunQueue(database).claim("worker", 3)
+        waited_s = time.monotonic() - started
+        other.execute(text("ROLLBACK"))
+    assert sorted(c.run_id for c in claims) == [first + 1, first + 2]
+    assert waited_s < 5.0
+
+
+def test_run_seeds_up_to_2_to_the_32_are_stored(database):
+    from storage.studies import DesignSpec, FactorSpec, RunSpec, create_design, create_study
+
+    study = create_study(database, "stem", [FactorSpec("A", 1.0, 2.0)])
+    runs = [RunSpec(1, 1, {"A": 0.0}, {"A": 1.5}, seed=2**32 - 1)]
+    design = create_design(database, study, DesignSpec("user", ["A"], [[0.0]], runs))
+    assert design_runs(database, design)[0]["seed"] == 2**32 - 1
