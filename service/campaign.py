@@ -20,9 +20,10 @@ Stages, each a set of designs queued like any other and analysed by doe/:
 
 Every design point is run once per calibration packing (the same ``specimens``
 packings at every point, common random numbers); the response of a point is the
-mean over them.  A simulation is deterministic for a given packing, so replicated
-centre points would repeat the same number: the default is one centre point, and
-lack of fit is tested only when the user asks for more.
+mean over them.  A simulation is deterministic for a given packing, so a replicated
+centre point would only repeat the same number: the Box–Behnken design has one centre
+point and its ANOVA no pure-error lack-of-fit test (a design queued on its own, with its
+own packing per run, has both).
 
 The state lives in the database (``storage.campaigns``); the driver only reads it
 and applies guarded steps, so a restarted service continues where it stopped and
@@ -54,6 +55,7 @@ from storage.studies import DesignSpec
 
 log = logging.getLogger(__name__)
 STAGES = ("timing", "screening", "ascent", "box-behnken", "verification")
+CENTER_POINTS = 1
 FINISHED = ("succeeded", "failed", "cancelled")
 
 
@@ -151,7 +153,7 @@ def expected_runs(settings: dict, screening_runs: int) -> int:
     """Runs the campaign will queue after the timing run (without path extensions)."""
     k = settings["specimens"]
     factors = min(settings["screening"]["max_factors"], len(settings["factors"]))
-    bbd = len(box_behnken(max(3, factors), settings["box_behnken"]["center_points"]).matrix())
+    bbd = len(box_behnken(max(3, factors), CENTER_POINTS).matrix())
     verification = k + settings["verification"]["extra_specimens"]
     return (k * (screening_runs + settings["ascent"]["n_steps"] + bbd) + verification
             + k * len(settings["validation"]))
@@ -359,10 +361,10 @@ def start_box_behnken(study: dict, settings: dict, campaign: dict) -> list[Desig
         raise CampaignError(f"box-behnken: {len(names)} factor(s) went on from the "
                             "screening; a Box–Behnken design needs at least 3 (raise "
                             "screening.max_factors or use a looser screening.rule)")
-    coded = box_behnken(names, settings["box_behnken"]["center_points"]).matrix()
+    coded = box_behnken(names, CENTER_POINTS).matrix()
     return [_design("box-behnken", levels, coded, _held(study, settings, names), settings,
                     {"levels": campaign["outputs"]["ascent"]["next_levels"],
-                     "center_points": settings["box_behnken"]["center_points"]})]
+                     "center_points": CENTER_POINTS})]
 
 
 def finish_box_behnken(study: dict, settings: dict, runs: list[dict], campaign: dict

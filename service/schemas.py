@@ -121,9 +121,8 @@ class AscentIn(Strict):
 
 
 class BoxBehnkenIn(Strict):
-    """Stage 3: the Box–Behnken design and its model."""
+    """Stage 3: the Box–Behnken design's model (``reduced``: backward elimination)."""
 
-    center_points: int = Field(default=1, ge=1, le=10)
     model: Literal["quadratic", "reduced"] = "quadratic"
 
 

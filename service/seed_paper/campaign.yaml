@@ -59,7 +59,6 @@ campaign:
     max_extensions: 2
     extension_steps: 2
   box_behnken:
-    center_points: 1
     model: quadratic
   optimisation:
     tolerance_percent: 10
