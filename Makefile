@@ -6,10 +6,12 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint bench serve clean
 
-$(STAMP): pyproject.toml
+# Runtime dependencies at the versions of docker/requirements.lock: the tests run on what
+# the image ships.
+$(STAMP): pyproject.toml docker/requirements.lock
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/pip install --quiet -c docker/requirements.lock -e '.[dev]'
 	touch $(STAMP)
 
 venv: $(STAMP)
