@@ -46,6 +46,7 @@ from doe.coding import Factor
 from doe.designs import box_behnken, plackett_burman
 from doe.errors import DoeError
 from doe.steepest import best_step, relative_error_percent
+from service.client import FINISHED
 from service.design_factory import make_runs, study_factor
 from service.loop import BackgroundLoop
 from storage import campaigns, studies
@@ -56,7 +57,6 @@ from storage.studies import DesignSpec
 log = logging.getLogger(__name__)
 STAGES = ("timing", "screening", "ascent", "box-behnken", "verification")
 CENTER_POINTS = 1
-FINISHED = ("succeeded", "failed", "cancelled")
 
 
 class CampaignError(DoeError):

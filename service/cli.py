@@ -170,8 +170,9 @@ def cmd_serve(args) -> int:
         scheduler=args.scheduler or os.environ.get("BONDCAL_SCHEDULER") or None,
         api_token=os.environ.get("BONDCAL_API_TOKEN") or None,
         lease_s=float(os.environ.get("BONDCAL_LEASE_S", "30")))
-    loopback = args.host in ("localhost", "::1") or args.host.startswith("127.")
-    if not loopback and not settings.api_token:
+    from service.executor import is_loopback
+
+    if not is_loopback(args.host) and not settings.api_token:
         print(f"error: serving on {args.host} (beyond loopback) needs BONDCAL_API_TOKEN",
               file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -287,10 +288,8 @@ def cmd_calibrate(client, args) -> int:
     from service.cli_campaign import calibrate, print_summary
 
     output = Path(args.output) if args.output else None
-    from service.client import request_json
-
-    campaign = calibrate(client, args.file, output, args.interval)
-    print_summary(request_json(client, "GET", f"/api/v1/campaigns/{campaign['id']}/report"))
+    campaign, report = calibrate(client, args.file, output, args.interval)
+    print_summary(report)
     if output is not None:
         print(f"reports written to {output.resolve()}")
     return 0 if campaign["state"] == "succeeded" else 1

@@ -26,9 +26,7 @@ from pathlib import Path
 import httpx
 import yaml
 
-from service.client import API, ClientError, request_json
-
-FINISHED = ("succeeded", "failed", "cancelled")
+from service.client import API, FINISHED, ClientError, request_json
 
 
 def load_campaign_file(path: str | Path) -> tuple[dict, dict]:
@@ -91,10 +89,21 @@ def follow_campaign(client: httpx.Client, campaign_id: int, interval_s: float = 
         bar.close()
 
 
-def write_report(client: httpx.Client, campaign_id: int, fmt: str, output: Path) -> list[Path]:
-    """Fetch the report and write it: ``report.html``, ``report.json`` or one CSV per table."""
+def fetch_report(client: httpx.Client, campaign_id: int) -> dict:
+    """The report content of a campaign (its JSON form)."""
+    return request_json(client, "GET", f"{API}/campaigns/{campaign_id}/report")
+
+
+def write_report(client: httpx.Client, campaign_id: int, fmt: str, output: Path,
+                 content: dict | None = None) -> list[Path]:
+    """Write the report: ``report.html``, ``report.json`` or one CSV per table.
+
+    ``content`` is the report's JSON form if already fetched (JSON and CSV are written
+    from it; the HTML page is rendered by the service).
+    """
     output.mkdir(parents=True, exist_ok=True)
-    content = request_json(client, "GET", f"{API}/campaigns/{campaign_id}/report")
+    if fmt in ("json", "csv") and content is None:
+        content = fetch_report(client, campaign_id)
     if fmt == "json":
         path = output / "report.json"
         path.write_text(json.dumps(content, indent=2))
@@ -121,17 +130,21 @@ def write_report(client: httpx.Client, campaign_id: int, fmt: str, output: Path)
 
 
 def calibrate(client: httpx.Client, path: str | Path, output: Path | None,
-              interval_s: float = 2.0) -> dict:
-    """Create the study and campaign of a campaign file, follow it, write its reports."""
+              interval_s: float = 2.0) -> tuple[dict, dict]:
+    """Create the study and campaign of a campaign file, follow it, write its reports.
+
+    Returns the finished campaign and its report content.
+    """
     study, body = load_campaign_file(path)
     study_id = study_id_for(client, study)
     campaign = request_json(client, "POST", f"{API}/studies/{study_id}/campaigns", json=body)
     print(f"campaign {campaign['id']} started on study {study_id}", file=sys.stderr)
     campaign = follow_campaign(client, campaign["id"], interval_s)
+    report = fetch_report(client, campaign["id"])
     if output is not None:
         for fmt in ("html", "json", "csv"):
-            write_report(client, campaign["id"], fmt, output)
-    return campaign
+            write_report(client, campaign["id"], fmt, output, report)
+    return campaign, report
 
 
 def print_summary(report: dict) -> None:

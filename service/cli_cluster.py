@@ -16,7 +16,7 @@ import sys
 
 import httpx
 
-from service.executor import TLS_FILES, InsecureSchedulerError, security_for
+from service.executor import TLS_FILES, InsecureSchedulerError, is_loopback, security_for
 
 NO_DASK_RETRIES = {"DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}
 
@@ -36,7 +36,7 @@ def tls_flags() -> list[str]:
 def scheduler_command(host: str, port: int) -> list[str]:
     """The ``dask scheduler`` command line of ``bondcal scheduler``."""
     protocol = "tls" if tls_flags() else "tcp"
-    if protocol == "tcp" and not (host.startswith("127.") or host == "localhost"):
+    if protocol == "tcp" and not is_loopback(host):
         raise InsecureSchedulerError(f"scheduler on {host}: beyond loopback it needs TLS "
                                      f"({', '.join(TLS_FILES.values())})")
     return [_dask(), "scheduler", "--host", host, "--port", str(port), "--protocol",

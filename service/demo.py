@@ -215,7 +215,7 @@ def run_campaign_demo(output: str | Path, campaign_file: Path = SEED_DATA / "cam
                       workers: int = 2) -> dict:
     """Run the seed study's campaign on a local service; returns the report content."""
     from service.cli_campaign import calibrate, print_summary
-    from service.client import connect, request_json
+    from service.client import connect
 
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
@@ -223,8 +223,7 @@ def run_campaign_demo(output: str | Path, campaign_file: Path = SEED_DATA / "cam
     process, url = start_service(out, workers)
     try:
         with connect(url) as client:
-            campaign = calibrate(client, campaign_file, out)
-            report = request_json(client, "GET", f"/api/v1/campaigns/{campaign['id']}/report")
+            campaign, report = calibrate(client, campaign_file, out)
     finally:
         os.killpg(process.pid, signal.SIGTERM)
         try:

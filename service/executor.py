@@ -70,6 +70,11 @@ TLS_FILES = {"ca_file": "BONDCAL_DASK_TLS_CA_FILE", "cert": "BONDCAL_DASK_TLS_CE
              "key": "BONDCAL_DASK_TLS_KEY"}
 
 
+def is_loopback(host: str) -> bool:
+    """Is ``host`` a loopback address (127.0.0.0/8, ``::1``, ``localhost``)?"""
+    return host in ("localhost", "::1") or host.startswith("127.")
+
+
 def security_for(address: str) -> Security | None:
     """The Dask security settings that ``address`` needs, or a refusal.
 
@@ -88,8 +93,7 @@ def security_for(address: str) -> Security | None:
                                          f"{', '.join(missing)}")
         return Security(tls_ca_file=files["ca_file"], tls_client_cert=files["cert"],
                         tls_client_key=files["key"], require_encryption=True)
-    loopback = host in ("localhost", "::1") or host.startswith("127.")
-    if scheme in ("tcp", "") and loopback:
+    if scheme in ("tcp", "") and is_loopback(host):
         return None
     raise InsecureSchedulerError(f"scheduler {address}: only tls:// is accepted beyond "
                                  "loopback (see docs/scale-out.md)")
