@@ -29,6 +29,7 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks.run
 	$(BIN)/python -m benchmarks.service
 	$(BIN)/python -m benchmarks.cluster
+	$(BIN)/python -m benchmarks.discrepancy
 	$(BIN)/python -m service.cli bench dem
 
 serve: $(STAMP)

@@ -459,7 +459,8 @@ class Scene:
                                self.bond_table[self.bond_kind, 0],
                                self.bond_table[self.bond_kind, 1], self.mass_kg,
                                self.inertia_kg_m2, self.radius_m[self.bond_i] + half_gap,
-                               self.radius_m[self.bond_j] + half_gap, len(self.radius_m))
+                               self.radius_m[self.bond_j] + half_gap, len(self.radius_m),
+                               self.bond_table[self.bond_kind, 4:6].max(axis=1))
             if bonds.limit_s < limit:
                 limit, mode = bonds.limit_s, bonds.mode
             auto = min(auto, BOND_FRACTION * bonds.limit_s)

@@ -9,6 +9,10 @@ Bonds (velocity Verlet is stable while ω δt ≤ 2); per bond, with I_i = 2/5 m
     bending  ω² = S_n I (1/I₁ + 1/I₂)
     twist    ω² = S_t J (1/I₁ + 1/I₂)
 
+With the optional bond dashpots (damping ratio ζ), the explicit scheme is stable while
+ω δt ≤ 2(√(1 + ζ²) − ζ) (a damped oscillator integrated with velocity Verlet), so each
+mode's limit shrinks by that factor, using the larger of the bond's two damping ratios.
+
 A particle with Z bonds couples their modes; Gershgorin bounds the largest frequency of the
 network by √Z_max times the largest pair frequency, so the stability limit used here is
 δt_crit = 2 / (ω_max √Z_max), a conservative bound. The automatic step is
@@ -47,9 +51,16 @@ class BondLimit:
 MODES = ("axial", "shear", "bending", "twist")
 
 
+def damping_factor(damping_ratio) -> np.ndarray:
+    """√(1 + ζ²) − ζ: how much a dashpot of damping ratio ζ shrinks the stable step."""
+    zeta = np.asarray(damping_ratio, float)
+    return np.sqrt(1.0 + zeta**2) - zeta
+
+
 def bond_limit(bond_i, bond_j, rb, normal_stiffness, shear_stiffness, mass, inertia,
-               lever_i, lever_j, n_particles: int) -> BondLimit | None:
-    """δt_crit = 2/(ω_max √Z_max) over the given bonds (per-bond stiffness per area arrays)."""
+               lever_i, lever_j, n_particles: int, damping_ratio=0.0) -> BondLimit | None:
+    """δt_crit = 2 (√(1+ζ²) − ζ) / (ω_max √Z_max) over the given bonds (per-bond arrays of
+    stiffness per area and of the larger damping ratio)."""
     if len(bond_i) == 0:
         return None
     area = np.pi * rb**2
@@ -62,7 +73,8 @@ def bond_limit(bond_i, bond_j, rb, normal_stiffness, shear_stiffness, mass, iner
         normal_stiffness * second * (1 / ii + 1 / ij),
         shear_stiffness * 2 * second * (1 / ii + 1 / ij),
     ])
-    mode, bond = np.unravel_index(np.argmax(omega2), omega2.shape)
+    effective = omega2 / np.broadcast_to(damping_factor(damping_ratio), rb.shape) ** 2
+    mode, bond = np.unravel_index(np.argmax(effective), effective.shape)
     degree = np.bincount(np.concatenate([bond_i, bond_j]), minlength=n_particles).max()
-    limit = 2.0 / (math.sqrt(omega2[mode, bond]) * math.sqrt(degree))
+    limit = 2.0 / (math.sqrt(effective[mode, bond]) * math.sqrt(degree))
     return BondLimit(float(limit), f"{MODES[mode]} mode of the bonds", int(degree))

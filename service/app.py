@@ -27,11 +27,21 @@ from doe.analysis import analyze_table
 from doe.coding import Factor
 from doe.dataset import numeric_table, split_columns
 from doe.errors import DataError, DoeError, Problem
-from service.campaign import CampaignDriver, campaign_settings, campaign_status
+from service.campaign import Calibration, campaign_settings, campaign_status
 from service.design_factory import build_design
+from service.discrepancy import Discrepancy, discrepancy_settings
 from service.report import campaign_report, csv_table, html_report
-from service.schemas import AnalysisIn, CampaignIn, DesignIn, ResultIn, StudyIn, ValidationIn
+from service.schemas import (
+    AnalysisIn,
+    CampaignIn,
+    DesignIn,
+    DiscrepancyIn,
+    ResultIn,
+    StudyIn,
+    ValidationIn,
+)
 from service.tables import parse_csv_text
+from service.workflow import WorkflowDriver
 from storage import campaigns, studies
 from storage.database import Database
 from storage.migrate import upgrade
@@ -140,7 +150,9 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
             dispatcher = Dispatcher(queue, client, settings.simulator,
                                     study_of=lambda d: studies.study_of_design(database, d))
             dispatcher.start()
-            driver = CampaignDriver(database, queue, sum(client.nthreads().values()))
+            workflows = {"calibration": Calibration(sum(client.nthreads().values())),
+                         "discrepancy": Discrepancy()}
+            driver = WorkflowDriver(database, queue, workflows)
             driver.start()
         app.state.ready = True
         yield
@@ -383,6 +395,25 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                                          f"{err.errors()[0]['msg']}") from None
         settings = campaign_settings(body.model_dump(), study)
         campaign_id = campaigns.create_campaign(database, study_id, settings, "timing")
+        return campaign_status(database, campaigns.get_campaign(database, campaign_id))
+
+    @app.post(f"{api}/studies/{{study_id}}/discrepancies", status_code=201,
+              dependencies=guard)
+    def create_discrepancy(study_id: Id, body: DiscrepancyIn):
+        """Start a discrepancy analysis of a calibrated model against more measurements."""
+        study = found(studies.get_study(database, study_id), "study", study_id)
+        parameters = dict(body.model.parameters)
+        if body.model.campaign_id is not None:
+            source = found(campaigns.get_campaign(database, body.model.campaign_id),
+                           "campaign", body.model.campaign_id)
+            optimum = source["outputs"].get("optimum")
+            if source["study_id"] != study_id or optimum is None:
+                raise HTTPException(422, f"model.campaign_id: campaign "
+                                         f"{body.model.campaign_id} has no calibrated "
+                                         f"optimum of study {study_id}")
+            parameters = {**optimum["parameters"], **parameters}
+        settings = discrepancy_settings(body.model_dump(), study, parameters)
+        campaign_id = campaigns.create_campaign(database, study_id, settings, "signatures")
         return campaign_status(database, campaigns.get_campaign(database, campaign_id))
 
     @app.get(f"{api}/campaigns", dependencies=guard)

@@ -35,7 +35,6 @@ from __future__ import annotations
 import logging
 import time
 from collections import defaultdict
-from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -48,10 +47,9 @@ from doe.errors import DoeError
 from doe.steepest import best_step, relative_error_percent
 from service.client import FINISHED
 from service.design_factory import make_runs, study_factor
-from service.loop import BackgroundLoop
-from storage import campaigns, studies
+from service.workflow import StageOutcome
+from storage import studies
 from storage.database import Database
-from storage.queue import RunQueue
 from storage.studies import DesignSpec
 
 log = logging.getLogger(__name__)
@@ -61,16 +59,6 @@ CENTER_POINTS = 1
 
 class CampaignError(DoeError):
     """The campaign cannot go on (a stage's result leaves no sensible next step)."""
-
-
-@dataclass
-class StageOutcome:
-    """What finishing (part of) a stage yields."""
-
-    outputs: dict = field(default_factory=dict)
-    next_stage: str | None = None
-    more_designs: list[DesignSpec] = field(default_factory=list)
-    expected_wall_s: float | None = None
 
 
 def specimen_seeds(settings: dict) -> list[int]:
@@ -468,81 +456,21 @@ def finish_verification(study: dict, settings: dict, runs_by_design: dict[int, l
                          "wall_s": {"expected": campaign["expected_wall_s"], "real": wall}})
 
 
-def _reason(error: Exception) -> str:
-    if isinstance(error, DoeError):
-        return str(error)
-    log.exception("campaign stage failed")
-    return f"internal error {type(error).__name__}: {error}"
+class Calibration:
+    """The calibration workflow as the :class:`service.workflow.WorkflowDriver` runs it.
 
-
-class CampaignDriver(BackgroundLoop):
-    """Advances every running campaign; a thread of the service process.
-
-    ``parallel_runs`` (the worker threads) turns the timing run into an expected
-    wall time.  The driver holds no state of its own: each pass re-reads the
-    campaigns and applies at most one guarded step to each.
+    ``parallel_runs`` (the worker threads) turns the timing run into an expected wall time.
     """
 
-    def __init__(self, database: Database, queue: RunQueue, parallel_runs: int = 1,
-                 poll_s: float = 0.5):
-        self.db = database
-        self.queue = queue
+    name = "calibration"
+    first_stage = STAGES[0]
+
+    def __init__(self, parallel_runs: int = 1):
         self.parallel_runs = parallel_runs
-        super().__init__("campaigns", poll_s)
 
-    def step(self) -> None:
-        """Advance every running campaign by at most one step."""
-        for campaign_id in campaigns.running_campaign_ids(self.db):
-            self.advance(campaign_id)
-
-    def advance(self, campaign_id: int) -> None:
-        """Start the current stage's designs, or finish the stage once they are done.
-
-        Reading the database may fail transiently and is retried on the next pass; the
-        stage logic itself is deterministic, so an error there fails the campaign with
-        its reason instead of repeating forever.
-        """
-        campaign = campaigns.get_campaign(self.db, campaign_id)
-        if campaign is None or campaign["state"] != "running":
-            return
-        study = studies.get_study(self.db, campaign["study_id"])
-        settings, stage, version = campaign["settings"], campaign["stage"], campaign["version"]
-
-        def fail(reason: str) -> None:
-            campaigns.advance(self.db, campaign_id, version, state="failed",
-                              error=f"stage {stage}: {reason}")
-
-        ids = campaign["designs"].get(stage, [])
-        if not ids:
-            try:
-                specs = self._start(stage, study, settings, campaign)
-            except Exception as err:
-                return fail(_reason(err))
-            campaigns.advance(self.db, campaign_id, version,
-                              new_designs=[(stage, s) for s in specs])
-            return
-        designs = {d: studies.get_design(self.db, d) for d in ids}
-        if any(d["finished_fraction"] < 1.0 for d in designs.values()):
-            return
-        runs_by_design = {d: studies.run_results(self.db, d) for d in ids}
-        unfinished = [r for runs in runs_by_design.values() for r in runs
-                      if r["state"] != "succeeded"]
-        if unfinished:
-            run = unfinished[0]
-            return fail(f"run {run['id']} {run['state']}: {run['last_error']}")
-        try:
-            outcome = self._finish(stage, study, settings, campaign, runs_by_design, designs)
-        except Exception as err:
-            return fail(_reason(err))
-        done = outcome.next_stage is None and not outcome.more_designs
-        campaigns.advance(self.db, campaign_id, version, outputs=outcome.outputs,
-                          stage=outcome.next_stage or ("done" if done else None),
-                          new_designs=[(stage, s) for s in outcome.more_designs],
-                          state="succeeded" if done else None,
-                          expected_wall_s=outcome.expected_wall_s)
-
-    def _start(self, stage: str, study: dict, settings: dict, campaign: dict
-               ) -> list[DesignSpec]:
+    def start(self, stage: str, study: dict, settings: dict, campaign: dict
+              ) -> list[DesignSpec]:
+        """The designs that start ``stage``."""
         if stage == "timing":
             return start_timing(study, settings)
         if stage == "screening":
@@ -550,9 +478,10 @@ class CampaignDriver(BackgroundLoop):
         return {"ascent": start_ascent, "box-behnken": start_box_behnken,
                 "verification": start_verification}[stage](study, settings, campaign)
 
-    def _finish(self, stage: str, study: dict, settings: dict, campaign: dict,
-                runs_by_design: dict[int, list[dict]], designs: dict[int, dict]
-                ) -> StageOutcome:
+    def finish(self, stage: str, study: dict, settings: dict, campaign: dict,
+               runs_by_design: dict[int, list[dict]], designs: dict[int, dict]
+               ) -> StageOutcome:
+        """Analyse ``stage``'s finished runs."""
         runs = [r for group in runs_by_design.values() for r in group]
         if stage == "timing":
             return finish_timing(study, settings, runs, campaign, self.parallel_runs)

@@ -1,5 +1,5 @@
 """The ``bondcal`` command line: statistics (``analyze``, ``optimize``, ``demo``), the service
-(``serve``, ``watch``, ``submit``, ``calibrate``, ``report``), its cluster roles
+(``serve``, ``watch``, ``submit``, ``calibrate``, ``discrepancy``, ``report``), its cluster roles
 (``scheduler``, ``worker``, ``health``) and the DEM engine (``simulate``, ``bench dem``)."""
 
 from __future__ import annotations
@@ -296,6 +296,19 @@ def cmd_calibrate(client, args) -> int:
 
 
 @_client_command
+def cmd_discrepancy(client, args) -> int:
+    """``bondcal discrepancy``: where a calibrated model misses more measurements, and why."""
+    from service.cli_campaign import discrepancy, print_discrepancy
+
+    output = Path(args.output) if args.output else None
+    campaign, report = discrepancy(client, args.study_id, args.file, output, args.interval)
+    print_discrepancy(report)
+    if output is not None:
+        print(f"reports written to {output.resolve()}")
+    return 0 if campaign["state"] == "succeeded" else 1
+
+
+@_client_command
 def cmd_report(client, args) -> int:
     """``bondcal report``: a campaign's report as HTML, JSON or CSV tables."""
     from service.cli_campaign import write_report
@@ -415,6 +428,15 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate.add_argument("--output", help="folder for report.html, report.json and CSVs")
     client(calibrate)
     calibrate.set_defaults(handler=cmd_calibrate, interval=2.0)
+    found = sub.add_parser("discrepancy", help="find where a calibrated model disagrees with "
+                                               "more measurements, name the missing effect, "
+                                               "add it (on a running service)")
+    found.add_argument("study_id", type=int, help="the study of the calibrated model")
+    found.add_argument("file", help="YAML or JSON: 'model' and 'measurements' (the body of "
+                                    "POST /studies/{id}/discrepancies)")
+    found.add_argument("--output", help="folder for report.html, report.json and CSVs")
+    client(found)
+    found.set_defaults(handler=cmd_discrepancy, interval=2.0)
     report = sub.add_parser("report", help="a campaign's report")
     report.add_argument("campaign_id", type=int)
     report.add_argument("--format", choices=("html", "json", "csv"), default="html")

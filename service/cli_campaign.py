@@ -1,4 +1,5 @@
-"""``bondcal calibrate`` and ``bondcal report``: campaigns from the command line.
+"""``bondcal calibrate``, ``bondcal discrepancy`` and ``bondcal report``: campaigns from the
+command line.
 
 A campaign file is YAML (or JSON) with a ``study`` (the body of ``POST /studies``)
 and a ``campaign`` (the body of ``POST /studies/{id}/campaigns``)::
@@ -14,6 +15,9 @@ and a ``campaign`` (the body of ``POST /studies/{id}/campaigns``)::
       screening: {rule: p-value}
 
 A study of that name that exists already is reused when its factors are the same.
+
+A discrepancy file is the body of ``POST /studies/{id}/discrepancies``: the ``model``
+(``{campaign_id: N}`` or ``{parameters: {...}}``) and the ``measurements``.
 """
 
 from __future__ import annotations
@@ -80,8 +84,10 @@ def follow_campaign(client: httpx.Client, campaign_id: int, interval_s: float = 
             bar.total = max(1, campaign["runs"]["total"])
             bar.n = campaign["runs"]["finished"]
             expected = campaign["expected_wall_s"]
-            bar.set_postfix({"stage": campaign["stage"],
-                             "expected": f"{expected:.0f} s" if expected else "timing"})
+            postfix = {"stage": campaign["stage"]}
+            if expected:
+                postfix["expected"] = f"{expected:.0f} s"
+            bar.set_postfix(postfix)
             if campaign["state"] in FINISHED:
                 return campaign
             time.sleep(interval_s)
@@ -137,14 +143,64 @@ def calibrate(client: httpx.Client, path: str | Path, output: Path | None,
     """
     study, body = load_campaign_file(path)
     study_id = study_id_for(client, study)
-    campaign = request_json(client, "POST", f"{API}/studies/{study_id}/campaigns", json=body)
-    print(f"campaign {campaign['id']} started on study {study_id}", file=sys.stderr)
+    return start_and_follow(client, f"{API}/studies/{study_id}/campaigns", body,
+                            f"campaign on study {study_id}", output, interval_s)
+
+
+def start_and_follow(client: httpx.Client, url: str, body: dict, what: str,
+                     output: Path | None, interval_s: float) -> tuple[dict, dict]:
+    """POST a campaign ``body`` to ``url``, follow it to its end, write its reports."""
+    campaign = request_json(client, "POST", url, json=body)
+    print(f"{what}: campaign {campaign['id']} started", file=sys.stderr)
     campaign = follow_campaign(client, campaign["id"], interval_s)
     report = fetch_report(client, campaign["id"])
     if output is not None:
         for fmt in ("html", "json", "csv"):
             write_report(client, campaign["id"], fmt, output, report)
     return campaign, report
+
+
+def load_body(path: str | Path) -> dict:
+    """A YAML or JSON request body from a file; ClientError if malformed."""
+    try:
+        content = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as err:
+        raise ClientError(f"cannot read {path}: {err}") from None
+    if not isinstance(content, dict):
+        raise ClientError(f"{path}: expected a mapping")
+    return content
+
+
+def discrepancy(client: httpx.Client, study_id: int, path: str | Path, output: Path | None,
+                interval_s: float = 2.0) -> tuple[dict, dict]:
+    """Start a discrepancy analysis of study ``study_id``, follow it, write its reports."""
+    return start_and_follow(client, f"{API}/studies/{study_id}/discrepancies",
+                            load_body(path), f"discrepancy analysis of study {study_id}",
+                            output, interval_s)
+
+
+def print_discrepancy(report: dict) -> None:
+    """A discrepancy analysis's outcome in a few lines."""
+    campaign, outputs = report["campaign"], report["outputs"]
+    print(f"discrepancy analysis {campaign['id']}: {campaign['state']} "
+          f"(stage {campaign['stage']})")
+    if campaign.get("error"):
+        print(f"  error: {campaign['error']}")
+    found = outputs.get("discrepancy")
+    if not found:
+        return
+    print(f"  {found['finding']}")
+    print(f"  weighted RMS gap {100 * found['weighted_rms']:.2f} %")
+    for row in found["ranking"]:
+        print(f"    {row['name']}: explains {100 * row['explained_fraction']:.0f} %, "
+              f"Holm-adjusted p {row['p_adjusted']:.3g}, ΔAIC {row['delta_aic']:.1f}")
+    for row in outputs.get("calibration", {}).get("parameters", []):
+        print(f"  {row['parameter']} = {row['value']:.4g} "
+              f"(95 % interval {row['ci95_low']:.4g} … {row['ci95_high']:.4g})")
+    after = outputs.get("after")
+    if after:
+        print(f"  weighted RMS gap after: {100 * after['weighted_rms']:.2f} % "
+              f"({100 * after['gap_reduction']:.0f} % smaller)")
 
 
 def print_summary(report: dict) -> None:

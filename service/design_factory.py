@@ -25,11 +25,7 @@ def make_runs(chosen: Sequence[Factor], coded, held: dict[str, float], seed: int
               ) -> list[RunSpec]:
     """Run specifications of the coded points ``coded`` of the factors ``chosen``.
 
-    Factors held fixed get their ``held`` actual value.  Without ``specimen_seeds``
-    every run gets its own seed drawn from ``seed``; with them, every point is run
-    once per seed (the same specimens at every point: common random numbers), and
-    its replicates have consecutive standard orders.  The run order is randomised
-    with ``seed`` unless ``randomize`` is false.
+    Factors held fixed get their ``held`` actual value; see :func:`runs_of_points`.
     """
     coded = np.asarray(coded, dtype=float).reshape(-1, len(chosen))
     names = [f.name for f in chosen]
@@ -38,6 +34,18 @@ def make_runs(chosen: Sequence[Factor], coded, held: dict[str, float], seed: int
         point = {n: float(v) for n, v in zip(names, row, strict=True)}
         actual = {f.name: float(f.to_actual(point[f.name])) for f in chosen} | held
         points.append((point, actual))
+    return runs_of_points(points, seed, randomize, specimen_seeds)
+
+
+def runs_of_points(points: Sequence[tuple[dict, dict]], seed: int, randomize: bool = True,
+                   specimen_seeds: Sequence[int] | None = None) -> list[RunSpec]:
+    """Run specifications of design points given as (coded, actual) dictionaries.
+
+    Without ``specimen_seeds`` every run gets its own seed drawn from ``seed``; with them,
+    every point is run once per seed (the same specimens at every point: common random
+    numbers), and its replicates have consecutive standard orders.  The run order is
+    randomised with ``seed`` unless ``randomize`` is false.
+    """
     if specimen_seeds:
         expanded = [(point, actual, int(s)) for point, actual in points for s in specimen_seeds]
     else:

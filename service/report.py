@@ -23,7 +23,7 @@ import numpy as np
 
 from doe.analysis import jsonable
 from doe.surface import ResponseSurface
-from service.campaign import STAGES, campaign_status
+from service.campaign import campaign_status
 from storage import campaigns, studies
 from storage.database import Database
 
@@ -62,8 +62,8 @@ def campaign_report(db: Database, campaign_id: int) -> dict:
     study = studies.get_study(db, campaign["study_id"])
     outputs = campaign["outputs"]
     provenance, curves = [], []
-    for stage in STAGES:
-        for design_id in campaign["designs"].get(stage, []):
+    for stage, design_ids in campaign["designs"].items():
+        for design_id in design_ids:
             design = studies.get_design(db, design_id)
             for run in studies.run_results(db, design_id):
                 provenance.append(_provenance(run, stage))
@@ -102,9 +102,29 @@ def campaign_report(db: Database, campaign_id: int) -> dict:
         tables["validation"] = [{k: v for k, v in t.items() if k not in ("values", "rig")}
                                 | {"rig": t["rig"].get("kind")}
                                 for t in outputs.get("validation", [])]
+    tables |= discrepancy_tables(outputs)
     return jsonable({"campaign": {k: v for k, v in campaign.items() if k != "outputs"},
                      "study": study, "outputs": outputs, "curves": curves,
                      "tables": tables})
+
+
+def discrepancy_tables(outputs: dict) -> dict[str, list[dict]]:
+    """The discrepancy workflow's tables: residuals before and after, candidates, fit."""
+    found = outputs.get("discrepancy")
+    if not found:
+        return {}
+    tables = {"residuals_before": found["residuals"], "candidates": found["ranking"],
+              "separating_measurements": found["separating"]}
+    if outputs.get("calibration"):
+        tables["effect_parameters"] = outputs["calibration"]["parameters"]
+    if outputs.get("after"):
+        after = {(r["condition"], r["feature"]): r for r in outputs["after"]["residuals"]}
+        tables["residuals_after"] = outputs["after"]["residuals"]
+        tables["gap"] = [{"condition": r["condition"], "feature": r["feature"],
+                          "residual_before": r["residual"],
+                          "residual_after": after[(r["condition"], r["feature"])]["residual"],
+                          "residual_se": r["residual_se"]} for r in found["residuals"]]
+    return tables
 
 
 def csv_table(rows: list[dict]) -> str:
@@ -246,11 +266,35 @@ def curves_figure(curves: list[dict], target: float) -> str:
     return _svg(figure)
 
 
+def residuals_figure(before: list[dict], after: list[dict] | None) -> str:
+    """Relative residuals (%) per condition and feature with ±2 se, before and after."""
+    labels = [f"{r['condition']} · {r['feature']}" for r in before]
+    y = np.arange(len(labels))
+    figure, axes = plt.subplots(figsize=(7, 0.22 * len(labels) + 1.2))
+    series = [("model as calibrated", before, -0.15, "#c0392b")]
+    if after:
+        series.append(("with the added effect", after, 0.15, "#2471a3"))
+    for label, rows, shift, colour in series:
+        axes.errorbar([100 * r["residual"] for r in rows], y + shift,
+                      xerr=[200 * r["residual_se"] for r in rows], fmt="o", color=colour,
+                      markersize=3, linewidth=0.8, label=label)
+    axes.axvline(0, color="k", linewidth=0.8)
+    axes.set_yticks(y, labels, fontsize=7)
+    axes.invert_yaxis()
+    axes.set_xlabel("(measured − simulated) / simulated (%), bars ±2 se")
+    axes.legend(fontsize=7, loc="lower right")
+    return _svg(figure)
+
+
 def figures_of(content: dict) -> dict:
     """Every figure the campaign's stages support, as data URIs."""
     outputs = content["outputs"]
     settings = content["campaign"]["settings"]
     figures: dict = {}
+    if outputs.get("discrepancy"):
+        figures["residuals"] = residuals_figure(
+            outputs["discrepancy"]["residuals"], (outputs.get("after") or {}).get("residuals"))
+        return figures
     if outputs.get("screening"):
         figures["pareto"] = pareto_figure(outputs["screening"])
         figures["half_normal"] = half_normal_figure(outputs["screening"])
@@ -273,6 +317,8 @@ def html_report(content: dict) -> str:
         autoescape=True)
     environment.filters["num"] = lambda v: ("" if v is None else f"{v:.4g}"
                                             if isinstance(v, float) else str(v))
-    return environment.get_template("report.html.j2").render(
+    template = ("discrepancy.html.j2" if content["campaign"]["settings"].get("workflow")
+                == "discrepancy" else "report.html.j2")
+    return environment.get_template(template).render(
         c=content, figures=figures_of(content), outputs=content["outputs"],
         settings=content["campaign"]["settings"])

@@ -163,3 +163,63 @@ class CampaignIn(Strict):
     optimisation: OptimisationIn = Field(default_factory=OptimisationIn)
     verification: VerificationIn = Field(default_factory=VerificationIn)
     validation: list[ValidationIn] | None = None
+
+
+class ConditionIn(Strict):
+    """A test condition: the study's rig, specimen and effects with these keys replaced.
+
+    ``effects`` are condition variables of the model, such as
+    ``{"moisture.content_percent": 40}``; ``rig`` e.g. ``{"kind": "tension",
+    "loading_speed_m_s": 0.8}``.
+    """
+
+    name: str = Field(min_length=1, max_length=100, pattern=r"^[^,]+$")
+    rig: dict[str, Any] = Field(default_factory=dict)
+    specimen: dict[str, Any] = Field(default_factory=dict)
+    effects: dict[str, float] = Field(default_factory=dict)
+
+
+class CurveIn(Strict):
+    """A measured force–displacement curve (SI units)."""
+
+    displacement_m: list[float] = Field(min_length=3, max_length=100_000)
+    force_n: list[float] = Field(min_length=3, max_length=100_000)
+
+
+class MeasurementIn(ConditionIn):
+    """A measured condition: replicate feature values and/or whole curves."""
+
+    replicates: list[dict[str, float]] = Field(default_factory=list, max_length=1000)
+    curves: list[CurveIn] = Field(default_factory=list, max_length=1000)
+
+
+class ModelIn(Strict):
+    """The calibrated model: a finished campaign's optimum, or the factor values."""
+
+    campaign_id: int | None = Field(default=None, ge=1, le=2**63 - 1)
+    parameters: dict[str, float] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _one(self) -> ModelIn:
+        if self.campaign_id is None and not self.parameters:
+            raise ValueError("give campaign_id or parameters")
+        return self
+
+
+class DiscrepancyIn(Strict):
+    """A discrepancy analysis: residuals, candidate effects, the named effect added."""
+
+    model: ModelIn
+    measurements: list[MeasurementIn] = Field(min_length=1, max_length=200)
+    extra_conditions: list[ConditionIn] = Field(default_factory=list, max_length=50)
+    features: list[Literal["peak_force_n", "displacement_at_peak_m",
+                           "initial_stiffness_n_per_m", "work_to_failure_j"]] | None = None
+    candidates: list[str] | None = Field(default=None, min_length=1)
+    add: str = "auto"
+    retune: list[str] = Field(default_factory=list, max_length=4)
+    retune_fraction: float = Field(default=0.2, gt=0, lt=1)
+    refinements: int = Field(default=1, ge=0, le=3)
+    specimens: int = Field(default=1, ge=1, le=20)
+    seed: int = Field(default=0, ge=0, le=2**32 - 1)
+    alpha: float = Field(default=0.05, gt=0, lt=0.5)
+    max_attempts: int = Field(default=3, ge=1, le=20)

@@ -16,7 +16,7 @@ from dem_core.timestep import rayleigh_time_step_s
 R = 0.001
 
 
-def lattice_block(seed=1, speed=0.01, **scene_options):
+def lattice_block(seed=1, speed=0.01, damping_ratio=0.0, **scene_options):
     """A 3×3×3 block of spheres, 2 % apart, bonded to their lattice neighbours."""
     scene = Scene(**scene_options)
     m = scene.add_material(Material("m", 1e8, 0.3, 1000))
@@ -26,7 +26,9 @@ def lattice_block(seed=1, speed=0.01, **scene_options):
     rng = np.random.default_rng(seed)
     scene.add_particles(points, R, m, velocities_m_s=rng.normal(0, speed, (27, 3)),
                         angular_velocities_rad_s=rng.normal(0, speed / R, (27, 3)))
-    scene.set_bond_parameters(m, m, BondParameters(1e10, 4e9, 1e15, 1e15))
+    scene.set_bond_parameters(m, m, BondParameters(1e10, 4e9, 1e15, 1e15,
+                                                   normal_damping_ratio=damping_ratio,
+                                                   shear_damping_ratio=damping_ratio))
     assert scene.form_bonds(contact_radius_ratio=1.05) == 54
     return scene
 
@@ -98,3 +100,19 @@ def test_a_step_far_beyond_the_limit_blows_up_with_a_typed_error():
     assert error.value.step < 100_000
     assert 0 <= error.value.particle < 27
     assert "step" in str(error.value) and "particle" in str(error.value)
+
+
+@pytest.mark.parametrize("zeta", [1.0, 3.0])
+def test_bond_dashpots_shrink_the_step_and_a_damped_block_stays_stable(zeta):
+    """A dashpot of damping ratio ζ is stable under velocity Verlet while
+    ω δt ≤ 2(√(1 + ζ²) − ζ); the limit shrinks by that factor and the block's energy
+    decays at the automatic step instead of blowing up."""
+    undamped = lattice_block()
+    undamped.prepare()
+    scene = lattice_block(damping_ratio=zeta)
+    scene.prepare()
+    assert scene.time_step_limit_s == pytest.approx(
+        undamped.time_step_limit_s * (np.sqrt(1 + zeta**2) - zeta))
+    start = scene.kinetic_energy_j() + scene.bond_energy_j()
+    scene.run(20_000)
+    assert scene.kinetic_energy_j() + scene.bond_energy_j() < 0.1 * start

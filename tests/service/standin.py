@@ -6,6 +6,7 @@ A is exactly 0.5 raises a SimulationError, as a numerical blow-up would, and
 one at −0.75 raises an infrastructure error (retried, then failed).
 """
 
+import math
 import os
 import time
 
@@ -52,3 +53,40 @@ def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
     return SimulationOutput({"Fb_N": force}, engine_version="standin-1",
                             curve={"displacement_m": [0.0, 0.001, 0.002],
                                    "force_n": [0.0, force, 0.3 * force]})
+
+
+def discrepancy_surface(request: SimulationRequest, progress) -> SimulationOutput:
+    """A smooth stand-in stem for discrepancy tests (not a DEM): the four rigs' features as
+    closed forms of the bond scale ``A`` (1 at 1e11) and the optional effects.
+
+    Each effect leaves its own pattern: the interface weakens bending and compression;
+    moisture scales everything by exp(−s (MC − 50.64)); scatter (Weibull m) lowers the
+    peaks by 1/m; viscous damping (ζ) stiffens in proportion to the loading speed; rolling
+    resistance (μ_r) raises the work in compression.
+    """
+    progress(1.0)
+    study, x = request.study, request.actual
+    effects = {**((study.get("material") or {}).get("effects") or {}),
+               **{k: v for k, v in x.items() if "." in k}}
+    rig = study.get("rig") or {}
+    kind = rig.get("kind", "three-point-bending")
+    speed = rig.get("loading_speed_m_s", 0.2)
+    base = {"three-point-bending": 400.0, "tension": 1000.0, "compression": 800.0,
+            "shear": 1400.0}[kind] * x.get("A", 1e11) / 1e11
+    moisture = math.exp(-effects.get("moisture.softening_per_percent", 0.0)
+                        * (effects.get("moisture.content_percent", 50.64) - 50.64))
+    interface = 1.0 - 0.3 * (1.0 - effects.get("interface.strength_ratio", 1.0)) * (
+        kind in ("three-point-bending", "compression"))
+    modulus = effects.get("strength_scatter.weibull_modulus", 0.0)
+    scatter = 1.0 - (1.0 / modulus if modulus else 0.0)
+    viscous = 1.0 + 0.05 * effects.get("viscous_damping.normal_ratio", 0.0) * speed / 0.2
+    rolling = 1.0 + 0.2 * effects.get("rolling.friction", 0.0) * (kind == "compression")
+    peak = base * moisture * interface * scatter * viscous
+    stiffness = 2e5 * base / 400.0 * moisture * viscous * interface
+    displacement = peak / stiffness * 1.5
+    packing = 1.0 + 0.002 * ((request.seed % 5) - 2)
+    return SimulationOutput(
+        {"peak_force_n": peak * packing, "initial_stiffness_n_per_m": stiffness * packing,
+         "displacement_at_peak_m": displacement,
+         "work_to_failure_j": 0.6 * peak * displacement * rolling * packing},
+        engine_version="standin-1")

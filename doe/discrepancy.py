@@ -1,0 +1,339 @@
+"""Where a calibrated model and its measurements disagree, and which effect explains it.
+
+Pure functions on arrays and DataFrames; the service feeds them simulated predictions.
+
+**Residuals.** For each measured data point c (a test condition and a curve feature) with
+replicates y_c1…y_cn and the model's prediction ŷ_c (the mean over its packings, with
+standard error se(ŷ_c)), the relative residual is
+
+    r_c = (ȳ_c − ŷ_c) / ŷ_c,      se(r_c) = √(se(ȳ_c)² + se(ŷ_c)²) / |ŷ_c|.
+
+The measurement error is pooled per feature: the coefficient of variation of a feature is
+taken to be the same in every condition, estimated from all its replicates with
+ν_f = Σ_c (n_c − 1) degrees of freedom, so se(ȳ_c) = CV_f |ȳ_c| / √n_c.  A few replicates
+per condition give a poor variance each; pooled, the standardised residuals are close to
+N(0, 1) under the null and the tests below hold their level.  Each point gets a two-sided
+t test on ν_f degrees of freedom (Welch–Satterthwaite when the model's own error enters);
+Holm's step-down procedure corrects for testing all points at once.
+
+**Signatures.** A candidate effect k with parameters j = 1…p_k has a signature s_kj,c: the
+relative change of prediction c when parameter j moves from "off" to its probe value.  Its
+explanation of the residuals is the weighted least-squares fit r ≈ S_k β (weights 1/se²),
+with each β_j bounded to the parameter's physical range (β = 1 is the probe value).  Its
+evidence is the partial F statistic F = ((RSS₀ − RSS_k)/p_k) against F(p_k, ν), ν the
+smallest pooled degrees of freedom, with RSS₀ = Σ w r² the residual sum of the calibrated
+model itself; the candidates' p-values are Holm-corrected.  Candidates are ranked by
+Akaike's criterion with known variance, AIC_k = RSS_k + 2 p_k (AIC of no effect: RSS₀),
+and BIC_k = RSS_k + p_k ln m is reported beside it.  The best candidate is named only if it
+is significant.  Two candidates cannot be told apart with these data when both explain the
+residuals down to measurement error (a lack-of-fit test), or, when none does, when they lie
+within ΔAIC < 2 (Burnham & Anderson's rule); :func:`separating_measurements` then says
+where their fitted patterns differ most.
+
+**Calibration.** :func:`fit_parameters` fits, per data point, a second-order response
+surface of the prediction over a design in the effect's coded parameters (or a region of
+it), then minimises
+Σ ((ȳ_c − ŷ_c(x)) / ŷ_c(x))² / se(r_c)² within the design region (bounded least squares),
+with the Gauss–Newton covariance σ̂² (JᵀWJ)⁻¹, σ̂² = max(1, χ²_min / (m − p)).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy import optimize, stats
+from statsmodels.stats.multitest import multipletests
+
+from doe.errors import DoeError
+from doe.surface import ResponseSurface
+from doe.terms import model_matrix, model_terms
+
+RESIDUAL_COLUMNS = ("condition", "feature", "n", "measured_mean", "measured_se", "predicted",
+                    "predicted_se", "residual", "residual_se", "t", "df", "p_value",
+                    "p_adjusted", "significant")
+
+
+def pooled_cv(replicates: Mapping[tuple[str, str], Sequence[float]]
+              ) -> dict[str, tuple[float, int]]:
+    """Per feature, the pooled coefficient of variation and its degrees of freedom.
+
+    ``replicates`` maps (condition, feature) to the replicate values.  CV_f² is the
+    df-weighted mean of the points' (s/ȳ)²; points with one replicate add nothing.
+    """
+    sums: dict[str, list[float]] = {}
+    for (_, feature), values in replicates.items():
+        v = np.asarray(values, float)
+        acc = sums.setdefault(feature, [0.0, 0])
+        if len(v) > 1 and v.mean() != 0:
+            acc[0] += (len(v) - 1) * (v.std(ddof=1) / abs(v.mean())) ** 2
+            acc[1] += len(v) - 1
+    return {f: (float(np.sqrt(s / df)) if df else float("nan"), int(df))
+            for f, (s, df) in sums.items()}
+
+
+def residual_table(replicates: Mapping[tuple[str, str], Sequence[float]],
+                   predicted: Mapping[tuple[str, str], tuple[float, float, int]],
+                   alpha: float = 0.05) -> pd.DataFrame:
+    """Relative residuals with their uncertainty, t tests and Holm-adjusted p-values.
+
+    ``predicted`` maps each measured (condition, feature) to (mean, standard error, number
+    of packings) of the model's prediction.  Raises DoeError when a feature has no
+    replicate degrees of freedom (its measurement error cannot be estimated).
+    """
+    cv = pooled_cv(replicates)
+    rows = []
+    for (condition, feature), values in replicates.items():
+        v = np.asarray(values, float)
+        if (condition, feature) not in predicted:
+            raise DoeError(f"measurement {condition}/{feature}: no prediction to compare with")
+        mean_pred, se_pred, n_pred = predicted[(condition, feature)]
+        f_cv, f_df = cv[feature]
+        if f_df == 0:
+            raise DoeError(f"feature {feature}: needs replicates (≥ 2 in some condition) "
+                           "to estimate its measurement error")
+        if mean_pred == 0:
+            raise DoeError(f"prediction {condition}/{feature} is 0: a relative residual "
+                           "is undefined")
+        se_meas = f_cv * abs(v.mean()) / np.sqrt(len(v))
+        se = np.hypot(se_meas, se_pred) / abs(mean_pred)
+        df = welch_df(se_meas, f_df, se_pred, n_pred - 1)
+        residual = (v.mean() - mean_pred) / mean_pred
+        t = residual / se if se > 0 else np.inf * np.sign(residual)
+        rows.append({"condition": condition, "feature": feature, "n": len(v),
+                     "measured_mean": float(v.mean()), "measured_se": float(se_meas),
+                     "predicted": float(mean_pred), "predicted_se": float(se_pred),
+                     "residual": float(residual), "residual_se": float(se), "t": float(t),
+                     "df": float(df), "p_value": float(2 * stats.t.sf(abs(t), df))})
+    table = pd.DataFrame(rows, columns=RESIDUAL_COLUMNS[:-2])
+    reject, adjusted, _, _ = multipletests(table["p_value"], alpha=alpha, method="holm")
+    table["p_adjusted"] = adjusted
+    table["significant"] = reject
+    return table
+
+
+def welch_df(se_a: float, df_a: float, se_b: float, df_b: float) -> float:
+    """Welch–Satterthwaite degrees of freedom of a sum of two variances (se_b may be 0)."""
+    if se_b == 0 or df_b <= 0:
+        return float(df_a)
+    return float((se_a**2 + se_b**2) ** 2 / (se_a**4 / df_a + se_b**4 / df_b))
+
+
+def weighted_rms(residual, se) -> float:
+    """The weighted RMS gap √(Σ w r² / Σ w), w = 1/se² (same units as r)."""
+    r = np.asarray(residual, float)
+    w = 1.0 / np.asarray(se, float) ** 2
+    return float(np.sqrt(np.sum(w * r**2) / np.sum(w)))
+
+
+@dataclass(frozen=True)
+class SignatureFit:
+    """One candidate's weighted least-squares explanation of the residuals."""
+
+    name: str
+    parameters: tuple[str, ...]
+    beta: tuple[float, ...]
+    rss_null: float
+    rss: float
+    f_statistic: float
+    df: tuple[int, float]
+    p_value: float
+    aic: float
+    bic: float
+    explained_fraction: float
+    fitted: tuple[float, ...]
+
+    def as_dict(self) -> dict:
+        """JSON-ready form."""
+        return {"name": self.name, "parameters": list(self.parameters),
+                "beta": list(self.beta), "rss_null": self.rss_null, "rss": self.rss,
+                "f_statistic": self.f_statistic, "df": list(self.df),
+                "p_value": self.p_value, "aic": self.aic, "bic": self.bic,
+                "explained_fraction": self.explained_fraction}
+
+
+def fit_signature(name: str, residual, se, signature, bounds, df_error: float,
+                  parameters: Sequence[str] | None = None) -> SignatureFit:
+    """Bounded WLS of the residuals on a candidate's signature columns, with a partial F.
+
+    ``signature`` is m × p (one column per parameter), ``bounds`` p × 2 limits of β.
+    """
+    r = np.asarray(residual, float)
+    w_sqrt = 1.0 / np.asarray(se, float)
+    s = np.asarray(signature, float).reshape(len(r), -1)
+    p = s.shape[1]
+    lows, highs = np.asarray(bounds, float).reshape(p, 2).T
+    rss_null = float(np.sum((w_sqrt * r) ** 2))
+    active = np.any(s != 0, axis=0)
+    beta = np.zeros(p)
+    if active.any():
+        solution = optimize.lsq_linear(s[:, active] * w_sqrt[:, None], r * w_sqrt,
+                                       bounds=(lows[active], highs[active]))
+        beta[active] = solution.x
+    fitted = s @ beta
+    rss = float(np.sum((w_sqrt * (r - fitted)) ** 2))
+    gain = max(rss_null - rss, 0.0)
+    f = gain / p
+    m = len(r)
+    return SignatureFit(name, tuple(parameters or [f"{name}[{j}]" for j in range(p)]),
+                        tuple(float(b) for b in beta), rss_null, rss, float(f),
+                        (p, float(df_error)), float(stats.f.sf(f, p, df_error)),
+                        rss + 2 * p, rss + p * np.log(m),
+                        gain / rss_null if rss_null > 0 else 0.0,
+                        tuple(float(v) for v in fitted))
+
+
+@dataclass(frozen=True)
+class Ranking:
+    """The candidates ranked by AIC, and what the evidence allows one to say."""
+
+    fits: tuple[SignatureFit, ...]
+    table: pd.DataFrame
+    named: str | None
+    indistinguishable: tuple[str, ...]
+    verdict: str
+
+
+def rank_candidates(residual, se, signatures: Mapping[str, tuple], df_error: float,
+                    alpha: float = 0.05) -> Ranking:
+    """Fit every candidate, Holm-correct their p-values, rank by AIC and decide.
+
+    ``signatures`` maps a candidate to (m × p signature, p × 2 bounds, parameter names).
+    A candidate is *adequate* when what it leaves, RSS_k, passes the lack-of-fit test
+    F = (RSS_k / (m − p_k)) against F(m − p_k, ν) at ``alpha`` (one degree of freedom at
+    least).  Among the significant candidates (Holm): two or more adequate ones cannot be
+    told apart; exactly one is named; if none is adequate the best by AIC is named unless
+    another lies within ΔAIC < 2 of it.  Otherwise the verdict says why none is named.
+    """
+    if not signatures:
+        raise DoeError("rank_candidates needs at least one candidate")
+    fits = [fit_signature(name, residual, se, sig, bounds, df_error, names)
+            for name, (sig, bounds, names) in signatures.items()]
+    _, adjusted, _, _ = multipletests([f.p_value for f in fits], alpha=alpha, method="holm")
+    rss_null = fits[0].rss_null
+    table = pd.DataFrame([{**{k: v for k, v in f.as_dict().items()
+                              if k not in ("parameters", "beta", "df")},
+                           "p_adjusted": a, "n_parameters": len(f.parameters)}
+                          for f, a in zip(fits, adjusted, strict=True)])
+    table["delta_aic"] = table["aic"] - table["aic"].min()
+    akaike = np.exp(-0.5 * (np.append(table["aic"], rss_null) - table["aic"].min()))
+    table["akaike_weight"] = (akaike / akaike.sum())[:-1]
+    table = table.sort_values(["aic", "n_parameters"], kind="stable").reset_index(drop=True)
+    m = len(np.asarray(residual))
+    lack = np.maximum(m - table["n_parameters"].to_numpy(), 1)
+    table["lack_of_fit_p"] = stats.f.sf(table["rss"] / lack, lack, df_error)
+    table["adequate"] = table["lack_of_fit_p"] > alpha
+    fits_in_order = tuple({f.name: f for f in fits}[n] for n in table["name"])
+    best = table.iloc[0]
+    if best["p_adjusted"] >= alpha:
+        verdict = (f"no candidate explains the residuals significantly (best: {best['name']}, "
+                   f"Holm-adjusted p = {best['p_adjusted']:.3g})")
+        return Ranking(fits_in_order, table, None, (), verdict)
+    significant = table[table["p_adjusted"] < alpha]
+    adequate = tuple(significant["name"][significant["adequate"]])
+    if len(adequate) >= 2:
+        verdict = (f"{' and '.join(adequate)} each explain the residuals within measurement "
+                   f"error; these data cannot tell them apart")
+        return Ranking(fits_in_order, table, None, adequate, verdict)
+    if len(adequate) == 1:
+        best = table[table["name"] == adequate[0]].iloc[0]
+    else:
+        close = tuple(table["name"][(table["delta_aic"] < 2.0) & (table.index > 0)])
+        if close:
+            group = (best["name"], *close)
+            verdict = (f"{' and '.join(group)} explain the residuals about equally well "
+                       f"(ΔAIC < 2); these data cannot tell them apart")
+            return Ranking(fits_in_order, table, None, group, verdict)
+    others = table[table["name"] != best["name"]]["aic"]
+    gap = float(others.min() - best["aic"]) if len(others) else float("inf")
+    verdict = (f"{best['name']} explains {100 * best['explained_fraction']:.0f} % of the "
+               f"weighted residual sum of squares (Holm-adjusted p = "
+               f"{best['p_adjusted']:.3g}, ΔAIC to the next = {gap:.1f}"
+               f"{', and leaves no significant lack of fit' if best['adequate'] else ''})")
+    return Ranking(fits_in_order, table, str(best["name"]), (), verdict)
+
+
+def separating_measurements(labels: Sequence[tuple[str, str]], patterns: Mapping[str, np.ndarray],
+                            se) -> pd.DataFrame:
+    """Unmeasured data points ranked by how far apart the candidates' predictions lie.
+
+    ``patterns`` maps each indistinguishable candidate to its fitted relative change at
+    the ``labels`` points; ``se`` is the relative error a measurement there would have.
+    The score is the largest pairwise difference in units of ``se``.
+    """
+    names = list(patterns)
+    values = np.column_stack([np.asarray(patterns[n], float) for n in names])
+    spread = values.max(axis=1) - values.min(axis=1)
+    table = pd.DataFrame({"condition": [c for c, _ in labels],
+                          "feature": [f for _, f in labels],
+                          **{f"change_{n}": values[:, i] for i, n in enumerate(names)},
+                          "difference": spread, "separation": spread / np.asarray(se, float)})
+    return table.sort_values("separation", ascending=False, kind="stable").reset_index(drop=True)
+
+
+@dataclass(frozen=True)
+class ParameterFit:
+    """The calibrated coded parameters with their covariance and the surfaces' optimum."""
+
+    coded: np.ndarray
+    covariance: np.ndarray
+    chi2: float
+    dof: int
+    scale: float
+    at_bound: tuple[bool, ...]
+
+    def interval(self, level: float = 0.95) -> np.ndarray:
+        """Coded confidence intervals, one row (low, high) per parameter."""
+        half = (stats.t.ppf(0.5 + level / 2, max(self.dof, 1))
+                * np.sqrt(np.diag(self.covariance)))
+        return np.column_stack([self.coded - half, self.coded + half])
+
+
+def fit_parameters(coded_points, predictions, measured_mean, se_relative,
+                   names: Sequence[str], lower=-1.0, upper=1.0) -> ParameterFit:
+    """Calibrate coded parameters so that quadratic surfaces of the predictions hit the data.
+
+    ``coded_points`` is n × k (the design points evaluated), ``predictions`` n × m (each
+    point's prediction at the m data points), ``measured_mean`` and ``se_relative`` the
+    data (length m).  Each data point's prediction gets a second-order surface (least
+    squares on the design's model matrix); the bounded least-squares minimum over
+    [−1, 1]^k is searched from every design point.
+    """
+    x = np.asarray(coded_points, float)
+    y = np.asarray(predictions, float)
+    k = x.shape[1]
+    terms = model_terms(tuple(names), "quadratic")
+    matrix = model_matrix(pd.DataFrame(x, columns=list(names)), terms).to_numpy()
+    if np.linalg.matrix_rank(matrix) < matrix.shape[1]:
+        raise DoeError(f"the calibration design ({len(x)} points) cannot estimate a "
+                       f"second-order model in {k} parameters")
+    coefficients = np.linalg.lstsq(matrix, y, rcond=None)[0]
+    surfaces = [ResponseSurface(tuple(names), tuple(terms), coefficients[:, c])
+                for c in range(y.shape[1])]
+    target = np.asarray(measured_mean, float)
+    se = np.asarray(se_relative, float)
+
+    def predict(point):
+        return np.array([s.predict(point.reshape(1, -1))[0] for s in surfaces])
+
+    def standardised(point):
+        return (target - predict(point)) / predict(point) / se
+
+    best = None
+    low = np.broadcast_to(np.asarray(lower, float), (k,))
+    high = np.broadcast_to(np.asarray(upper, float), (k,))
+    for start in x:
+        result = optimize.least_squares(standardised, np.clip(start, low, high),
+                                        bounds=(low, high))
+        if best is None or result.cost < best.cost:
+            best = result
+    chi2 = float(2 * best.cost)
+    dof = len(target) - k
+    scale = max(1.0, chi2 / dof) if dof > 0 else 1.0
+    jac = best.jac
+    covariance = scale * np.linalg.pinv(jac.T @ jac)
+    at_bound = tuple(bool(v < lo + 1e-6 or v > hi - 1e-6)
+                     for v, lo, hi in zip(best.x, low, high, strict=True))
+    return ParameterFit(best.x, covariance, chi2, dof, scale, at_bound)

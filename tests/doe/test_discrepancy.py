@@ -1,0 +1,164 @@
+"""The discrepancy statistics: residuals, Holm, the signature fit, ranking and calibration."""
+
+import numpy as np
+import pytest
+import statsmodels.api as sm
+from scipy import stats
+
+from doe.discrepancy import (
+    fit_parameters,
+    fit_signature,
+    pooled_cv,
+    rank_candidates,
+    residual_table,
+    separating_measurements,
+    weighted_rms,
+)
+from doe.errors import DoeError
+
+
+def test_the_pooled_cv_weights_each_point_by_its_degrees_of_freedom():
+    replicates = {("a", "f"): [9.0, 10.0, 11.0], ("b", "f"): [18.0, 22.0],
+                  ("c", "f"): [5.0], ("a", "g"): [1.0, 1.0]}
+    cv = pooled_cv(replicates)
+    expected = np.sqrt((2 * 0.1**2 + 1 * (np.std([18, 22], ddof=1) / 20) ** 2) / 3)
+    assert cv["f"] == (pytest.approx(expected), 3)
+    assert cv["g"] == (0.0, 1)
+
+
+def test_residuals_have_t_tests_and_holm_adjusted_p_values():
+    replicates = {("c1", "f"): [100.0, 104.0, 96.0, 102.0, 98.0],
+                  ("c2", "f"): [110.0, 114.0, 106.0, 112.0, 108.0],
+                  ("c3", "f"): [95.0, 99.0, 91.0, 97.0, 93.0]}
+    predicted = {key: (100.0, 0.0, 1) for key in replicates}
+    table = residual_table(replicates, predicted)
+    cv, df = pooled_cv(replicates)["f"]
+    row = table.set_index("condition").loc["c2"]
+    assert row["residual"] == pytest.approx(0.10)
+    assert row["residual_se"] == pytest.approx(cv * 110 / np.sqrt(5) / 100)
+    assert row["df"] == df == 12
+    assert row["p_value"] == pytest.approx(2 * stats.t.sf(abs(row["t"]), 12))
+    # Holm by hand: sorted p times (m − rank + 1), running maximum, capped at 1
+    p = table["p_value"].to_numpy()
+    order = np.argsort(p)
+    holm = np.minimum(1, np.maximum.accumulate(p[order] * (len(p) - np.arange(len(p)))))
+    assert table["p_adjusted"].to_numpy()[order] == pytest.approx(holm)
+    assert list(table["significant"]) == list(table["p_adjusted"] < 0.05)
+    assert list(table["significant"]) == [False, True, True]
+
+
+def test_a_model_error_enters_with_welch_degrees_of_freedom():
+    replicates = {("c", "f"): [10.0, 11.0, 9.0]}
+    table = residual_table(replicates, {("c", "f"): (10.0, 0.5, 4)})
+    se_meas = 0.1 * 10 / np.sqrt(3)
+    assert table["residual_se"][0] == pytest.approx(np.hypot(se_meas, 0.5) / 10)
+    welch = (se_meas**2 + 0.25) ** 2 / (se_meas**4 / 2 + 0.5**4 / 3)
+    assert table["df"][0] == pytest.approx(welch)
+
+
+def test_a_feature_without_replicates_is_refused_naming_it():
+    with pytest.raises(DoeError, match="feature f: needs replicates"):
+        residual_table({("c", "f"): [1.0]}, {("c", "f"): (1.0, 0.0, 1)})
+
+
+def test_the_unbounded_signature_fit_is_weighted_least_squares():
+    rng = np.random.default_rng(4)
+    s = rng.normal(size=(12, 2))
+    se = rng.uniform(0.01, 0.03, 12)
+    r = s @ [0.4, -0.2] + se * rng.normal(size=12)
+    fit = fit_signature("x", r, se, s, [[-10, 10], [-10, 10]], df_error=30)
+    reference = sm.WLS(r, s, weights=1 / se**2).fit()
+    assert fit.beta == pytest.approx(reference.params, rel=1e-6)
+    assert fit.rss == pytest.approx(reference.ssr, rel=1e-6)
+    assert fit.rss_null == pytest.approx(np.sum((r / se) ** 2))
+    gain = fit.rss_null - fit.rss
+    assert fit.p_value == pytest.approx(stats.f.sf(gain / 2, 2, 30))
+    assert fit.aic == pytest.approx(fit.rss + 4)
+
+
+def test_a_signature_pointing_the_wrong_way_explains_nothing():
+    r = np.array([0.1, 0.12, 0.09])
+    fit = fit_signature("x", r, np.full(3, 0.01), -np.ones((3, 1)), [[0, 2]], df_error=10)
+    assert fit.beta[0] == pytest.approx(0.0, abs=1e-12)
+    assert fit.explained_fraction == pytest.approx(0.0, abs=1e-12)
+    assert fit.p_value == pytest.approx(1.0)
+
+
+def _null_data(rng, n_conditions=8, replicates=5, cv=0.03):
+    truth = rng.uniform(100, 1000, size=(n_conditions, 4))
+    data = {(f"c{i}", f"f{j}"): truth[i, j] * (1 + cv * rng.standard_normal(replicates))
+            for i in range(n_conditions) for j in range(4)}
+    predicted = {(f"c{i}", f"f{j}"): (truth[i, j], 0.0, 1)
+                 for i in range(n_conditions) for j in range(4)}
+    return data, predicted
+
+
+def test_under_the_null_the_tests_hold_their_level():
+    rng = np.random.default_rng(11)
+    candidates = {f"k{k}": (rng.normal(0, 0.1, size=(32, 1 + k % 2)), [[0, 2]] * (1 + k % 2),
+                            None) for k in range(5)}
+    trials, named, flagged = 400, 0, 0
+    for _ in range(trials):
+        data, predicted = _null_data(rng)
+        table = residual_table(data, predicted)
+        flagged += bool(table["significant"].any())
+        ranking = rank_candidates(table["residual"], table["residual_se"], candidates,
+                                  df_error=32)
+        named += ranking.named is not None or bool(ranking.indistinguishable)
+    # nominal 5 %; three binomial standard errors above it is ~8.3 %
+    assert flagged / trials < 0.083
+    assert named / trials < 0.083
+
+
+def test_a_hidden_pattern_is_named_and_a_copy_of_it_is_indistinguishable():
+    rng = np.random.default_rng(5)
+    s_a = rng.normal(0, 0.1, size=(32, 1))
+    s_b = rng.normal(0, 0.1, size=(32, 1))
+    data, predicted = _null_data(rng)
+    keys = list(data)
+    shifted = {k: v * (1 + 0.8 * s_a[i, 0]) for i, (k, v) in enumerate(data.items())}
+    table = residual_table(shifted, predicted)
+    candidates = {"a": (s_a, [[0, 2]], None), "b": (s_b, [[0, 2]], None)}
+    ranking = rank_candidates(table["residual"], table["residual_se"], candidates, 32)
+    assert ranking.named == "a"
+    assert ranking.fits[0].beta[0] == pytest.approx(0.8, abs=0.1)
+    candidates["a_again"] = (1.5 * s_a, [[0, 2]], None)
+    ranking = rank_candidates(table["residual"], table["residual_se"], candidates, 32)
+    assert ranking.named is None
+    assert set(ranking.indistinguishable) == {"a", "a_again"}
+    assert len(keys) == 32
+
+
+def test_separating_measurements_rank_points_by_the_candidates_difference():
+    labels = [("x", "f"), ("y", "f"), ("z", "g")]
+    table = separating_measurements(labels, {"a": np.array([0.1, 0.0, -0.2]),
+                                             "b": np.array([0.1, 0.05, 0.2])},
+                                    se=np.array([0.01, 0.01, 0.1]))
+    assert list(table["condition"]) == ["y", "z", "x"]
+    assert table["separation"][0] == pytest.approx(5.0)
+
+
+def test_the_parameter_fit_recovers_a_quadratic_truth_with_an_interval():
+    x = np.array([[-1.0], [-0.5], [0.0], [0.5], [1.0]])
+    a = np.array([100.0, 200.0, 50.0])
+    b = np.array([-20.0, 30.0, 5.0])
+    c = np.array([4.0, -6.0, 1.0])
+
+    def model(t):
+        return a + b * t + c * t**2
+
+    predictions = np.vstack([model(t) for t in x[:, 0]])
+    truth = model(0.3)
+    fit = fit_parameters(x, predictions, truth, np.full(3, 0.01), ["A"])
+    assert fit.coded[0] == pytest.approx(0.3, abs=1e-6)
+    assert fit.chi2 == pytest.approx(0.0, abs=1e-9)
+    low, high = fit.interval()[0]
+    assert low < 0.3 < high
+    beyond = fit_parameters(x, predictions, model(1.4), np.full(3, 0.01), ["A"])
+    assert beyond.at_bound == (True,)
+
+
+def test_weighted_rms_weights_by_inverse_variance():
+    assert weighted_rms([0.1, 0.0], [0.01, 0.01]) == pytest.approx(np.sqrt(0.005))
+    assert weighted_rms([0.1, 0.0], [1.0, 0.01]) == pytest.approx(
+        np.sqrt(0.01 / (1 + 1e4)))
