@@ -94,9 +94,9 @@ def residual_table(replicates: Mapping[tuple[str, str], Sequence[float]],
         if f_df == 0:
             raise DoeError(f"feature {feature}: needs replicates (≥ 2 in some condition) "
                            "to estimate its measurement error")
-        if mean_pred == 0:
-            raise DoeError(f"prediction {condition}/{feature} is 0: a relative residual "
-                           "is undefined")
+        if mean_pred == 0 or not np.isfinite(mean_pred):
+            raise DoeError(f"prediction {condition}/{feature} is {mean_pred}: a relative "
+                           "residual is undefined")
         se_meas = f_cv * abs(v.mean()) / np.sqrt(len(v))
         se = np.hypot(se_meas, se_pred) / abs(mean_pred)
         df = welch_df(se_meas, f_df, se_pred, n_pred - 1)
@@ -226,21 +226,22 @@ def rank_candidates(residual, se, signatures: Mapping[str, tuple], df_error: flo
     table["lack_of_fit_p"] = stats.f.sf(table["rss"] / lack, lack, df_error)
     table["adequate"] = table["lack_of_fit_p"] > alpha
     fits_in_order = tuple({f.name: f for f in fits}[n] for n in table["name"])
-    best = table.iloc[0]
-    if best["p_adjusted"] >= alpha:
+    significant = table[table["p_adjusted"] < alpha]
+    if significant.empty:
+        best = table.iloc[0]
         verdict = (f"no candidate explains the residuals significantly (best: {best['name']}, "
                    f"Holm-adjusted p = {best['p_adjusted']:.3g})")
         return Ranking(fits_in_order, table, None, (), verdict)
-    significant = table[table["p_adjusted"] < alpha]
     adequate = tuple(significant["name"][significant["adequate"]])
     if len(adequate) >= 2:
         verdict = (f"{' and '.join(adequate)} each explain the residuals within measurement "
                    f"error; these data cannot tell them apart")
         return Ranking(fits_in_order, table, None, adequate, verdict)
-    if len(adequate) == 1:
-        best = table[table["name"] == adequate[0]].iloc[0]
-    else:
-        close = tuple(table["name"][(table["delta_aic"] < 2.0) & (table.index > 0)])
+    best = (significant[significant["name"] == adequate[0]].iloc[0] if adequate
+            else significant.iloc[0])
+    if not adequate:
+        close = tuple(significant["name"][(significant["aic"] - best["aic"] < 2.0)
+                                          & (significant["name"] != best["name"])])
         if close:
             group = (best["name"], *close)
             verdict = (f"{' and '.join(group)} explain the residuals about equally well "
@@ -250,7 +251,7 @@ def rank_candidates(residual, se, signatures: Mapping[str, tuple], df_error: flo
     gap = float(others.min() - best["aic"]) if len(others) else float("inf")
     verdict = (f"{best['name']} explains {100 * best['explained_fraction']:.0f} % of the "
                f"weighted residual sum of squares (Holm-adjusted p = "
-               f"{best['p_adjusted']:.3g}, ΔAIC to the next = {gap:.1f}"
+               f"{best['p_adjusted']:.3g}, AIC {gap:+.1f} to the next candidate"
                f"{', and leaves no significant lack of fit' if best['adequate'] else ''})")
     return Ranking(fits_in_order, table, str(best["name"]), (), verdict)
 
@@ -261,7 +262,8 @@ def separating_measurements(labels: Sequence[tuple[str, str]], patterns: Mapping
 
     ``patterns`` maps each indistinguishable candidate to its fitted relative change at
     the ``labels`` points; ``se`` is the relative error a measurement there would have.
-    The score is the largest pairwise difference in units of ``se``.
+    The score is the largest pairwise difference in units of ``se``; points where it is not
+    finite (a prediction of 0) are left out.
     """
     names = list(patterns)
     values = np.column_stack([np.asarray(patterns[n], float) for n in names])
@@ -270,6 +272,7 @@ def separating_measurements(labels: Sequence[tuple[str, str]], patterns: Mapping
                           "feature": [f for _, f in labels],
                           **{f"change_{n}": values[:, i] for i, n in enumerate(names)},
                           "difference": spread, "separation": spread / np.asarray(se, float)})
+    table = table[np.isfinite(table["separation"])]
     return table.sort_values("separation", ascending=False, kind="stable").reset_index(drop=True)
 
 

@@ -131,7 +131,7 @@ def discrepancy_settings(body: dict, study: dict, model_parameters: dict[str, fl
     missing = sorted(names - set(model_parameters))
     if missing:
         raise DiscrepancyError(f"model.parameters: no value for {', '.join(missing)}")
-    candidates = body.get("candidates") or list(CATALOGUE)
+    candidates = list(dict.fromkeys(body.get("candidates") or CATALOGUE))
     unknown = [c for c in candidates if c not in CATALOGUE]
     if unknown:
         raise DiscrepancyError(f"candidates: unknown {unknown}; the catalogue has "
@@ -139,29 +139,26 @@ def discrepancy_settings(body: dict, study: dict, model_parameters: dict[str, fl
     add = body.get("add", "auto")
     if add not in ("auto", "none", *candidates):
         raise DiscrepancyError(f"add: {add!r} is neither 'auto', 'none' nor a candidate")
-    retune = body.get("retune") or []
+    retune = list(dict.fromkeys(body.get("retune") or []))
     bad = [r for r in retune if r not in names]
     if bad:
         raise DiscrepancyError(f"retune: {bad} are not factors of study {study['id']}")
-    from service.dem_simulator import EFFECT_NAMES
-
     conditions = [*body["measurements"], *(body.get("extra_conditions") or [])]
+    candidate_names = {n for c in candidates for p in CATALOGUE[c].parameters
+                       for n in p.dem_names}
     seen = set()
     for index, condition in enumerate(conditions):
         if condition["name"] in seen:
             raise DiscrepancyError(f"conditions[{index}].name: {condition['name']!r} "
                                    "is used twice")
         seen.add(condition["name"])
-        unknown_effects = sorted(set(condition.get("effects") or {}) - EFFECT_NAMES)
-        if unknown_effects:
-            raise DiscrepancyError(f"conditions[{index}].effects.{unknown_effects[0]}: "
-                                   f"unknown; known: {sorted(EFFECT_NAMES)}")
+        check_condition(condition, f"conditions[{index}]", candidate_names)
     # a curve is kept as its four features (the settings are re-read on every pass)
     measurements = [{**{k: v for k, v in m.items() if k != "curves"},
                      "replicates": measured_replicates(m, f"measurements[{i}]"),
                      "curves_read": len(m.get("curves") or [])}
                     for i, m in enumerate(body["measurements"])]
-    features = body.get("features") or [f for f in FEATURES
+    features = list(dict.fromkeys(body.get("features") or [])) or [f for f in FEATURES
                                         if any(f in r for m in measurements
                                                for r in m["replicates"])]
     replicates = {(m["name"], f): [r[f] for r in m["replicates"] if f in r]
@@ -171,6 +168,10 @@ def discrepancy_settings(body: dict, study: dict, model_parameters: dict[str, fl
     if unmeasured:
         raise DiscrepancyError(f"features: {unmeasured[0]} needs replicates (≥ 2 in some "
                                "measurement) to estimate its measurement error")
+    exact = [f for f in features if cv[f][0] == 0]
+    if exact:
+        raise DiscrepancyError(f"features: the replicates of {exact[0]} do not differ at "
+                               "all, so they give no measurement error")
     moving = [p.name for c in candidates for p in CATALOGUE[c].parameters] + list(retune)
     return jsonable({**body, "workflow": "discrepancy", "candidates": candidates,
                      "add": add, "retune": list(retune), "features": list(features),
@@ -179,6 +180,30 @@ def discrepancy_settings(body: dict, study: dict, model_parameters: dict[str, fl
                      "model_parameters": {n: float(v) for n, v in model_parameters.items()
                                           if n in names},
                      "moving": moving})
+
+
+def check_condition(condition: dict, where: str, candidate_names: set[str]) -> None:
+    """Refuse a condition's unknown rig, specimen or effect keys, and effects that are a
+    candidate's parameters (the workflow sets those itself)."""
+    import dataclasses
+
+    from dem_core.rigs import RigSpec
+    from dem_core.specimen import SpecimenSpec
+    from service.dem_simulator import EFFECT_NAMES
+
+    known = {"rig": {f.name for f in dataclasses.fields(RigSpec)},
+             "specimen": {f.name for f in dataclasses.fields(SpecimenSpec)} | {"fidelity"},
+             "effects": EFFECT_NAMES}
+    for section, names in known.items():
+        unknown = sorted(set(condition.get(section) or {}) - names)
+        if unknown:
+            raise DiscrepancyError(f"{where}.{section}.{unknown[0]}: unknown; known: "
+                                   f"{sorted(names)}")
+    taken = sorted(set(condition.get("effects") or {}) & candidate_names)
+    if taken:
+        raise DiscrepancyError(f"{where}.effects.{taken[0]}: is a parameter of a candidate "
+                               "effect; a condition sets condition variables only (such as "
+                               "moisture.content_percent)")
 
 
 def measured_replicates(measurement: dict, where: str) -> list[dict]:
@@ -190,14 +215,6 @@ def measured_replicates(measurement: dict, where: str) -> list[dict]:
     from dem_core.simulate import responses_of
 
     replicates = [dict(r) for r in measurement.get("replicates") or []]
-    for j, curve in enumerate(measurement.get("curves") or []):
-        d, f = curve["displacement_m"], curve["force_n"]
-        if len(d) != len(f) or len(d) < 3:
-            raise DiscrepancyError(f"{where}.curves[{j}]: needs ≥ 3 points and as many "
-                                   "forces as displacements")
-        replicates.append(responses_of(d, f))
-    if not replicates:
-        raise DiscrepancyError(f"{where}: give replicates or curves")
     for j, replicate in enumerate(replicates):
         for feature, value in replicate.items():
             if feature not in FEATURES:
@@ -206,6 +223,19 @@ def measured_replicates(measurement: dict, where: str) -> list[dict]:
             if not (isinstance(value, int | float) and math.isfinite(value)):
                 raise DiscrepancyError(f"{where}.replicates[{j}].{feature}: must be a "
                                        "finite number")
+    for j, curve in enumerate(measurement.get("curves") or []):
+        d, f = curve["displacement_m"], curve["force_n"]
+        if len(d) != len(f) or len(d) < 3:
+            raise DiscrepancyError(f"{where}.curves[{j}]: needs ≥ 3 points and as many "
+                                   "forces as displacements")
+        features = responses_of(d, f)
+        bad = [k for k, v in features.items() if not math.isfinite(v)]
+        if bad:
+            raise DiscrepancyError(f"{where}.curves[{j}]: its {bad[0]} is not finite (a "
+                                   "curve needs a peak after its first point)")
+        replicates.append(features)
+    if not replicates:
+        raise DiscrepancyError(f"{where}: give replicates or curves")
     return replicates
 
 
@@ -393,10 +423,17 @@ def _calibration_points(settings: dict, effect: str, centre: dict | None = None,
         unit = np.array(SINGLE_PARAMETER_LEVELS).reshape(-1, 1)
     else:
         unit = central_composite(len(names), center_points=(1, 0), face="ccf").matrix()
-    middle = np.array([(centre or {}).get(n, 0.0) for n in names])
-    grid = np.unique(np.round(np.clip(middle + half_width * unit, -1.0, 1.0), 9), axis=0)
+    middle = _window_centre(names, centre, half_width)
+    grid = np.unique(np.round(middle + half_width * unit, 9), axis=0)
     return names, [{**baseline(settings), **dict(zip(names, map(float, row), strict=True))}
                    for row in grid]
+
+
+def _window_centre(names: list[str], centre: dict | None, half_width: float) -> np.ndarray:
+    """The centre of a refinement window of ``half_width``, moved so that the window lies
+    inside the coded range (a full design there can fit a quadratic)."""
+    middle = np.array([(centre or {}).get(n, 0.0) for n in names])
+    return np.clip(middle, -1.0 + half_width, 1.0 - half_width)
 
 
 def fit_effect(settings: dict, evaluations: dict, effect: str, centre: dict | None = None,
@@ -407,9 +444,8 @@ def fit_effect(settings: dict, evaluations: dict, effect: str, centre: dict | No
     ``centre`` (the whole coded range by default), and the optimum is searched there.
     """
     names, _ = _calibration_points(settings, effect)
-    middle = np.array([(centre or {}).get(n, 0.0) for n in names])
-    lower = np.clip(middle - half_width, -1.0, 1.0)
-    upper = np.clip(middle + half_width, -1.0, 1.0)
+    middle = _window_centre(names, centre, half_width)
+    lower, upper = middle - half_width, middle + half_width
     others = {n: v for n, v in baseline(settings).items() if n not in names}
     points = _points_measured(settings)
     inside = [e for e in evaluations.values()
@@ -420,9 +456,9 @@ def fit_effect(settings: dict, evaluations: dict, effect: str, centre: dict | No
     x = np.array([[e["coded"][n] for n in names] for e in inside])
     y = np.array([[e["predictions"][c][f][0] for c, f in points] for e in inside])
     replicates = _replicates(settings)
-    cv = pooled_cv(replicates)
     mean = np.array([np.mean(replicates[p]) for p in points])
-    se = np.array([cv[f][0] / np.sqrt(len(replicates[(c, f)])) for c, f in points])
+    se = _residuals(settings, evaluations[_key(settings, baseline(settings))])[
+        "residual_se"].to_numpy()
     fit = fit_parameters(x, y, mean, se, default_factor_names(len(names)), lower, upper)
     interval = np.clip(fit.interval(), -1.0, 1.0)
     coded = {n: float(v) for n, v in zip(names, fit.coded, strict=True)}
@@ -432,7 +468,10 @@ def fit_effect(settings: dict, evaluations: dict, effect: str, centre: dict | No
         def actual(level: float, name=name) -> float:
             if name in settings["retune"]:
                 return actual_values(settings, {**full, name: level})[name]
-            return _parameter(name).to_actual(level)
+            parameter = _parameter(name)
+            if parameter.reciprocal and level <= -1.0 + 1e-12:
+                return math.inf  # 1/m = 0: no scatter (reported as null, unbounded)
+            return parameter.to_actual(level)
         low, high = sorted((actual(interval[j, 0]), actual(interval[j, 1])))
         table.append({"parameter": name, "coded": coded[name], "value": actual(coded[name]),
                       "ci95_low": low, "ci95_high": high,
@@ -494,7 +533,13 @@ class Discrepancy:
                runs_by_design: dict[int, list[dict]], designs: dict[int, dict]
                ) -> StageOutcome:
         """Analyse ``stage``'s runs and name the next stage (none after a null finding)."""
-        evaluations = _evaluations(settings, campaign, runs_by_design, designs)
+        outcome = self._finish(stage, settings, study, campaign,
+                               _evaluations(settings, campaign, runs_by_design, designs))
+        outcome.outputs = jsonable(outcome.outputs)
+        return outcome
+
+    def _finish(self, stage: str, settings: dict, study: dict, campaign: dict,
+                evaluations: dict) -> StageOutcome:
         outputs = {"evaluations": list(evaluations.values())}
         if stage == "signatures":
             found = analyse(settings, evaluations)

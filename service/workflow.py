@@ -214,8 +214,8 @@ def run_locally(workflow: Workflow, study: dict, settings: dict, runner: LocalRu
             progress(stage)
         try:
             specs = workflow.start(stage, study, settings, campaign)
-        except DoeError as err:
-            return {**campaign, "state": "failed", "error": f"stage {stage}: {err}"}
+        except Exception as err:
+            return {**campaign, "state": "failed", "error": f"stage {stage}: {_reason(err)}"}
         while specs:
             designs, runs_by_design = {}, {}
             for spec in specs:
@@ -241,8 +241,8 @@ def run_locally(workflow: Workflow, study: dict, settings: dict, runner: LocalRu
             try:
                 outcome = workflow.finish(stage, study, settings, campaign, runs_by_design,
                                           designs)
-            except DoeError as err:
-                return {**campaign, "state": "failed", "error": f"stage {stage}: {err}"}
+            except Exception as err:
+                return {**campaign, "state": "failed", "error": f"stage {stage}: {_reason(err)}"}
             campaign["outputs"] = {**campaign["outputs"], **outcome.outputs}
             specs = [] if outcome.next_stage else outcome.more_designs
             if outcome.next_stage:

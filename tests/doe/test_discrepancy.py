@@ -162,3 +162,18 @@ def test_weighted_rms_weights_by_inverse_variance():
     assert weighted_rms([0.1, 0.0], [0.01, 0.01]) == pytest.approx(np.sqrt(0.005))
     assert weighted_rms([0.1, 0.0], [1.0, 0.01]) == pytest.approx(
         np.sqrt(0.01 / (1 + 1e4)))
+
+
+def test_the_named_candidate_is_chosen_among_the_significant_ones():
+    """The AIC-best candidate may miss significance (two parameters, Holm) while a
+    one-parameter candidate is significant and adequate: that one is named."""
+    r = np.array([np.sqrt(21.5), np.sqrt(5.5), 0.3])
+    se = np.ones(3)
+    candidates = {"A": (np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]), [[-9, 9]] * 2, None),
+                  "B": (np.array([[1.0], [0.0], [0.0]]), [[-9, 9]], None),
+                  **{f"zero{k}": (np.zeros((3, 1)), [[0, 2]], None) for k in range(3)}}
+    ranking = rank_candidates(r, se, candidates, df_error=4)
+    table = ranking.table.set_index("name")
+    assert table["aic"].idxmin() == "A"
+    assert table.loc["A", "p_adjusted"] >= 0.05 > table.loc["B", "p_adjusted"]
+    assert ranking.named == "B"
