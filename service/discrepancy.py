@@ -457,8 +457,10 @@ def fit_effect(settings: dict, evaluations: dict, effect: str, centre: dict | No
     y = np.array([[e["predictions"][c][f][0] for c, f in points] for e in inside])
     replicates = _replicates(settings)
     mean = np.array([np.mean(replicates[p]) for p in points])
-    se = _residuals(settings, evaluations[_key(settings, baseline(settings))])[
-        "residual_se"].to_numpy()
+    # the data's error relative to the measured mean (the model's packing spread included)
+    table = _residuals(settings, evaluations[_key(settings, baseline(settings))])
+    se = (np.hypot(table["measured_se"], table["predicted_se"])
+          / table["measured_mean"].abs()).to_numpy()
     fit = fit_parameters(x, y, mean, se, default_factor_names(len(names)), lower, upper)
     interval = np.clip(fit.interval(), -1.0, 1.0)
     coded = {n: float(v) for n, v in zip(names, fit.coded, strict=True)}

@@ -18,6 +18,7 @@ import logging
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from multiprocessing import get_context
 from typing import Protocol
 
 from doe.errors import DoeError
@@ -174,7 +175,9 @@ class LocalRunner:
         self._pool: ProcessPoolExecutor | None = None
 
     def __enter__(self) -> LocalRunner:
-        self._pool = ProcessPoolExecutor(self.workers)
+        # spawned, not forked: a fork of a process whose numba kernels have started
+        # OpenMP threads aborts in the child
+        self._pool = ProcessPoolExecutor(self.workers, mp_context=get_context("spawn"))
         return self
 
     def __exit__(self, *exc) -> None:
