@@ -36,36 +36,147 @@ SHEAR_DAMPING_RATIO = 5
 TABLE_COLUMNS = 6
 
 TENSILE = 1
-# Fused multiply-adds, reciprocal division and no signed zeros; never "no NaN/inf", so
-# the blow-up checks keep working.
-FAST = {"contract", "arcp", "nsz"}
 SHEAR = 2
+# Fused multiply-adds, reciprocal division and no signed zeros; never "no NaN/inf", so
+# the blow-up checks keep working. The numpy error model lets a division by zero give
+# inf (caught by those checks) instead of a branch per division, which keeps the
+# arithmetic loop free of branches so that LLVM vectorises it across bonds.
+FAST = {"contract", "arcp", "nsz"}
+ERRORS = "numpy"
+
+# Rows of the work array, flattened with a constant row length ROW (LANES columns, one
+# per intact bond of a block, padded off a power of two so that the rows do not share
+# cache sets), so that LLVM sees that the rows never overlap. The gather fills the
+# inputs; the arithmetic loop overwrites some of them with its outputs. LANES × 32 rows
+# of doubles stay within the L1 cache.
+LANES = 64
+ROW = LANES + 8
+(DX, DY, DZ,            # x_j − x_i; out: bond force on i
+ OX, OY, OZ,            # stored axis; out: new axis
+ VX, VY, VZ,            # v_i − v_j
+ AX, AY, AZ,            # ω_i; out: bond torque on i
+ BX, BY, BZ,            # ω_j; out: bond torque on j
+ FX, FY, FZ,            # stored shear force, updated in place
+ MX, MY, MZ,            # stored bending moment, updated in place
+ TWIST,                 # stored twisting moment, updated in place
+ RI, RJ, D0, RB,        # radii, bond length at formation, bond radius
+ SN, SS,                # normal and shear stiffness per unit area
+ CN, CT,                # dashpot coefficients 2ζ√(m* k) (0 when off)
+ SIGMA, TAU) = range(0, 32 * ROW, ROW)  # out: the stresses of Eq. 4
+WORK_SIZE = 32 * ROW
 
 
-@njit(cache=True, nogil=True, fastmath=FAST)
+@njit(cache=True, nogil=True, fastmath=FAST, error_model=ERRORS)
 def bond_range(first, last, step, bond_i, bond_j, bond_kind, intact, broken_step, broken_mode,
                d0, rb, strength, normal, ft, mb, mn, table, moments_on,
-               pos, vel, omega, radius, mass, force, torque, dt):
+               pos, vel, omega, radius, mass, force, torque, dt, work, index):
     """Advance bonds first..last−1 by one step and add their forces and moments.
 
-    The loop lives here, not in a per-bond function, so the arrays cross one call per
-    range rather than one per bond.
+    In blocks of LANES bonds, three loops: gather the intact bonds' state into the
+    columns of ``work`` (``index`` keeps their numbers), advance all of them in a
+    branch-free loop that LLVM vectorises, then break, store and scatter in bond order
+    (so the sums do not depend on the blocking). ``work`` holds WORK_SIZE values,
+    ``index`` LANES.
     """
+    moments = 1.0 if moments_on else 0.0
+    for start in range(first, last, LANES):
+        m = _gather(start, min(start + LANES, last), bond_i, bond_j, bond_kind, intact, d0,
+                    rb, normal, ft, mb, mn, table, pos, vel, omega, radius, mass, work, index)
+        _advance(m, work, dt, moments)
+        _scatter(m, step, bond_i, bond_j, bond_kind, intact, broken_step, broken_mode,
+                 strength, normal, ft, mb, mn, table, force, torque, work, index)
+
+
+@njit(cache=True, nogil=True, fastmath=FAST, error_model=ERRORS)
+def _scatter(m, step, bond_i, bond_j, bond_kind, intact, broken_step, broken_mode, strength,
+             normal, ft, mb, mn, table, force, torque, work, index):
+    """Break the bonds of ``work`` whose stresses reach Eq. 4's limits; store the state of
+    the others and add their forces and moments to the particles."""
+    for k in range(m):
+        b = index[k]
+        i = bond_i[b]
+        j = bond_j[b]
+        sigma_c = table[bond_kind[b], CRITICAL_NORMAL_STRESS] * strength[b]
+        tau_c = table[bond_kind[b], CRITICAL_SHEAR_STRESS] * strength[b]
+        sigma = work[SIGMA + k]
+        tau = work[TAU + k]
+        if sigma >= sigma_c or tau >= tau_c:
+            intact[b] = 0
+            broken_step[b] = step
+            broken_mode[b] = TENSILE if sigma / sigma_c >= tau / tau_c else SHEAR
+            for a in range(3):
+                ft[b, a] = 0.0
+                mb[b, a] = 0.0
+            mn[b] = 0.0
+            continue
+        for a in range(3):
+            normal[b, a] = work[OX + a * ROW + k]
+            ft[b, a] = work[FX + a * ROW + k]
+            mb[b, a] = work[MX + a * ROW + k]
+            force[i, a] += work[DX + a * ROW + k]
+            force[j, a] -= work[DX + a * ROW + k]
+            torque[i, a] += work[AX + a * ROW + k]
+            torque[j, a] += work[BX + a * ROW + k]
+        mn[b] = work[TWIST + k]
+
+
+@njit(cache=True, nogil=True, fastmath=FAST, error_model=ERRORS)
+def _gather(first, last, bond_i, bond_j, bond_kind, intact, d0, rb, normal, ft, mb, mn,
+            table, pos, vel, omega, radius, mass, work, index):
+    """Copy the intact bonds of first..last−1 into ``work``; returns how many."""
+    m = 0
     for b in range(first, last):
         if intact[b] == 0:
             continue
         i = bond_i[b]
         j = bond_j[b]
-        dx = pos[j, 0] - pos[i, 0]
-        dy = pos[j, 1] - pos[i, 1]
-        dz = pos[j, 2] - pos[i, 2]
+        kind = bond_kind[b]
+        index[m] = b
+        for a in range(3):
+            work[DX + a * ROW + m] = pos[j, a] - pos[i, a]
+            work[OX + a * ROW + m] = normal[b, a]
+            work[VX + a * ROW + m] = vel[i, a] - vel[j, a]
+            work[AX + a * ROW + m] = omega[i, a]
+            work[BX + a * ROW + m] = omega[j, a]
+            work[FX + a * ROW + m] = ft[b, a]
+            work[MX + a * ROW + m] = mb[b, a]
+        work[TWIST + m] = mn[b]
+        work[RI + m] = radius[i]
+        work[RJ + m] = radius[j]
+        work[D0 + m] = d0[b]
+        r = rb[b]
+        work[RB + m] = r
+        sn = table[kind, NORMAL_STIFFNESS]
+        ss = table[kind, SHEAR_STIFFNESS]
+        work[SN + m] = sn
+        work[SS + m] = ss
+        zeta_n = table[kind, NORMAL_DAMPING_RATIO]
+        zeta_t = table[kind, SHEAR_DAMPING_RATIO]
+        work[CN + m] = 0.0
+        work[CT + m] = 0.0
+        if zeta_n > 0.0 or zeta_t > 0.0:
+            mstar = mass[i] * mass[j] / (mass[i] + mass[j])
+            area = math.pi * r * r
+            work[CN + m] = 2.0 * zeta_n * math.sqrt(mstar * sn * area)
+            work[CT + m] = 2.0 * zeta_t * math.sqrt(mstar * ss * area)
+        m += 1
+    return m
+
+
+@njit(cache=True, nogil=True, fastmath=FAST, error_model=ERRORS)
+def _advance(m, work, dt, moments):
+    """Eqs. 1–4 for the m bonds in ``work`` (see the module docstring); no branches."""
+    for k in range(m):
+        dx = work[DX + k]
+        dy = work[DY + k]
+        dz = work[DZ + k]
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
         nx = dx / dist
         ny = dy / dist
         nz = dz / dist
-        ox = normal[b, 0]
-        oy = normal[b, 1]
-        oz = normal[b, 2]
+        ox = work[OX + k]
+        oy = work[OY + k]
+        oz = work[OZ + k]
         # Midpoint frame: the increments use the half-step velocities, so they are taken in
         # the plane of the mid-step axis (second order in δt), between two half rotations.
         hx = ox + nx
@@ -75,50 +186,53 @@ def bond_range(first, last, step, bond_i, bond_j, bond_kind, intact, broken_step
         hx /= h
         hy /= h
         hz /= h
-        half_spin = 0.25 * ((omega[i, 0] + omega[j, 0]) * hx + (omega[i, 1] + omega[j, 1]) * hy
-                            + (omega[i, 2] + omega[j, 2]) * hz) * dt
-        fx, fy, fz = rotate_between(ox, oy, oz, hx, hy, hz, ft[b, 0], ft[b, 1], ft[b, 2])
+        aix = work[AX + k]
+        aiy = work[AY + k]
+        aiz = work[AZ + k]
+        ajx = work[BX + k]
+        ajy = work[BY + k]
+        ajz = work[BZ + k]
+        half_spin = 0.25 * ((aix + ajx) * hx + (aiy + ajy) * hy + (aiz + ajz) * hz) * dt
+        fx, fy, fz = rotate_between(ox, oy, oz, hx, hy, hz, work[FX + k], work[FY + k],
+                                    work[FZ + k])
         fx, fy, fz = rotate_about(hx, hy, hz, half_spin, fx, fy, fz)
-        mx, my, mz = rotate_between(ox, oy, oz, hx, hy, hz, mb[b, 0], mb[b, 1], mb[b, 2])
+        mx, my, mz = rotate_between(ox, oy, oz, hx, hy, hz, work[MX + k], work[MY + k],
+                                    work[MZ + k])
         mx, my, mz = rotate_about(hx, hy, hz, half_spin, mx, my, mz)
-        normal[b, 0] = nx
-        normal[b, 1] = ny
-        normal[b, 2] = nz
 
-        ri = radius[i]
-        rj = radius[j]
+        ri = work[RI + k]
+        rj = work[RJ + k]
         half_gap = 0.5 * (dist - ri - rj)
         a1 = ri + half_gap
         a2 = rj + half_gap
-        w1x, w1y, w1z = cross(omega[i, 0], omega[i, 1], omega[i, 2], a1 * hx, a1 * hy, a1 * hz)
-        w2x, w2y, w2z = cross(omega[j, 0], omega[j, 1], omega[j, 2], -a2 * hx, -a2 * hy, -a2 * hz)
-        vx = vel[i, 0] + w1x - vel[j, 0] - w2x
-        vy = vel[i, 1] + w1y - vel[j, 1] - w2y
-        vz = vel[i, 2] + w1z - vel[j, 2] - w2z
+        w1x, w1y, w1z = cross(aix, aiy, aiz, a1 * hx, a1 * hy, a1 * hz)
+        w2x, w2y, w2z = cross(ajx, ajy, ajz, -a2 * hx, -a2 * hy, -a2 * hz)
+        vx = work[VX + k] + w1x - w2x
+        vy = work[VY + k] + w1y - w2y
+        vz = work[VZ + k] + w1z - w2z
         vn = vx * hx + vy * hy + vz * hz
         tx = vx - vn * hx
         ty = vy - vn * hy
         tz = vz - vn * hz
 
-        kind = bond_kind[b]
-        r = rb[b]
+        r = work[RB + k]
         area = math.pi * r * r
         inertia = 0.25 * area * r * r
         polar = 2.0 * inertia
-        kn = table[kind, NORMAL_STIFFNESS] * area
-        ks = table[kind, SHEAR_STIFFNESS] * area
-        kb = table[kind, NORMAL_STIFFNESS] * inertia
-        kt = table[kind, SHEAR_STIFFNESS] * polar
+        kn = work[SN + k] * area
+        ks = work[SS + k] * area
+        kb = work[SN + k] * inertia
+        kt = work[SS + k] * polar
 
         fx -= ks * tx * dt
         fy -= ks * ty * dt
         fz -= ks * tz * dt
-        fn = kn * (d0[b] - dist)
-        wx = (omega[i, 0] - omega[j, 0]) * dt
-        wy = (omega[i, 1] - omega[j, 1]) * dt
-        wz = (omega[i, 2] - omega[j, 2]) * dt
+        fn = kn * (work[D0 + k] - dist)
+        wx = (aix - ajx) * dt
+        wy = (aiy - ajy) * dt
+        wz = (aiz - ajz) * dt
         wn = wx * hx + wy * hy + wz * hz
-        twist = mn[b] - kt * wn
+        twist = work[TWIST + k] - kt * wn
         mx -= kb * (wx - wn * hx)
         my -= kb * (wy - wn * hy)
         mz -= kb * (wz - wn * hz)
@@ -127,64 +241,38 @@ def bond_range(first, last, step, bond_i, bond_j, bond_kind, intact, broken_step
         mx, my, mz = rotate_between(hx, hy, hz, nx, ny, nz, mx, my, mz)
         mx, my, mz = rotate_about(nx, ny, nz, half_spin, mx, my, mz)
 
-        sigma = -fn / area + math.sqrt(mx * mx + my * my + mz * mz) * r / inertia
-        tau = math.sqrt(fx * fx + fy * fy + fz * fz) / area + abs(twist) * r / polar
-        sigma_c = table[kind, CRITICAL_NORMAL_STRESS] * strength[b]
-        tau_c = table[kind, CRITICAL_SHEAR_STRESS] * strength[b]
-        if sigma >= sigma_c or tau >= tau_c:
-            intact[b] = 0
-            broken_step[b] = step
-            broken_mode[b] = TENSILE if sigma / sigma_c >= tau / tau_c else SHEAR
-            ft[b, 0] = 0.0
-            ft[b, 1] = 0.0
-            ft[b, 2] = 0.0
-            mb[b, 0] = 0.0
-            mb[b, 1] = 0.0
-            mb[b, 2] = 0.0
-            mn[b] = 0.0
-            continue
-        ft[b, 0] = fx
-        ft[b, 1] = fy
-        ft[b, 2] = fz
-        mb[b, 0] = mx
-        mb[b, 1] = my
-        mb[b, 2] = mz
-        mn[b] = twist
+        work[SIGMA + k] = -fn / area + math.sqrt(mx * mx + my * my + mz * mz) * r / inertia
+        work[TAU + k] = math.sqrt(fx * fx + fy * fy + fz * fz) / area + abs(twist) * r / polar
+        work[FX + k] = fx
+        work[FY + k] = fy
+        work[FZ + k] = fz
+        work[MX + k] = mx
+        work[MY + k] = my
+        work[MZ + k] = mz
+        work[TWIST + k] = twist
+        work[OX + k] = nx
+        work[OY + k] = ny
+        work[OZ + k] = nz
 
-        px = fx - fn * nx
-        py = fy - fn * ny
-        pz = fz - fn * nz
-        zeta_n = table[kind, NORMAL_DAMPING_RATIO]
-        zeta_t = table[kind, SHEAR_DAMPING_RATIO]
-        if zeta_n > 0.0 or zeta_t > 0.0:
-            mstar = mass[i] * mass[j] / (mass[i] + mass[j])
-            cn = 2.0 * zeta_n * math.sqrt(mstar * kn) * vn
-            ct = 2.0 * zeta_t * math.sqrt(mstar * ks)
-            px -= cn * nx + ct * tx
-            py -= cn * ny + ct * ty
-            pz -= cn * nz + ct * tz
+        cn = work[CN + k] * vn
+        ct = work[CT + k]
+        px = fx - fn * nx - cn * nx - ct * tx
+        py = fy - fn * ny - cn * ny - ct * ty
+        pz = fz - fn * nz - cn * nz - ct * tz
         t1x, t1y, t1z = cross(a1 * nx, a1 * ny, a1 * nz, px, py, pz)
         t2x, t2y, t2z = cross(a2 * nx, a2 * ny, a2 * nz, px, py, pz)
-        force[i, 0] += px
-        force[i, 1] += py
-        force[i, 2] += pz
-        force[j, 0] -= px
-        force[j, 1] -= py
-        force[j, 2] -= pz
-        if moments_on:
-            qx = twist * nx + mx
-            qy = twist * ny + my
-            qz = twist * nz + mz
-        else:
-            qx = 0.0
-            qy = 0.0
-            qz = 0.0
-        torque[i, 0] += t1x + qx
-        torque[i, 1] += t1y + qy
-        torque[i, 2] += t1z + qz
-        torque[j, 0] += t2x - qx
-        torque[j, 1] += t2y - qy
-        torque[j, 2] += t2z - qz
+        qx = moments * (twist * nx + mx)
+        qy = moments * (twist * ny + my)
+        qz = moments * (twist * nz + mz)
+        work[DX + k] = px
+        work[DY + k] = py
+        work[DZ + k] = pz
+        work[AX + k] = t1x + qx
+        work[AY + k] = t1y + qy
+        work[AZ + k] = t1z + qz
+        work[BX + k] = t2x - qx
+        work[BY + k] = t2y - qy
+        work[BZ + k] = t2z - qz
 
 
 @njit(cache=True, nogil=True)

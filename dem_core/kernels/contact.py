@@ -18,6 +18,10 @@ from numba import njit
 
 from dem_core.kernels.vector import cross
 
+# A division by zero gives inf (which the blow-up checks catch) rather than a branch per
+# division that raises.
+ERRORS = "numpy"
+
 
 @njit(cache=True, nogil=True, inline="always")
 def hertz_mindlin(delta, rstar, estar, gstar, mstar, damping, mu, nx, ny, nz,
@@ -77,7 +81,7 @@ def rolling_torque(mu_roll, fn, rstar, wx, wy, wz):
     return s * wx, s * wy, s * wz
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model=ERRORS)
 def pair_range(first, last, pair_i, pair_j, pos, vel, omega, radius, mass, material, estar,
                gstar, damping, friction, rolling, xi, force, torque, dt):
     """Hertz–Mindlin for pairs first..last−1; adds forces and torques to both spheres.
@@ -144,7 +148,7 @@ PLANE = 0
 CYLINDER = 1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model=ERRORS)
 def wall_range(first, last, kind, point, direction, wall_radius, wall_vel, pos, vel, omega,
                radius, mass, material, estar, gstar, damping, friction, rolling,
                xi, force, torque, dt, wall_force):
@@ -177,7 +181,12 @@ def wall_range(first, last, kind, point, direction, wall_radius, wall_vel, pos, 
                 px = rx - along * ax
                 py = ry - along * ay
                 pz = rz - along * az
-                dist = math.sqrt(px * px + py * py + pz * pz)
+                dist2 = px * px + py * py + pz * pz
+                if dist2 >= (wall_radius[w] + ri) ** 2:  # not touching: skip the root
+                    for a in range(3):
+                        xi[i * n_walls + w, a] = 0.0
+                    continue
+                dist = math.sqrt(dist2)
                 gap = dist - wall_radius[w]
                 ox = px / dist
                 oy = py / dist

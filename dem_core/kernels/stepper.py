@@ -15,10 +15,11 @@ summed likewise.
 
 import math
 
+import numba
 import numpy as np
-from numba import njit, prange
+from numba import get_thread_id, njit, prange
 
-from dem_core.kernels.bond import bond_range
+from dem_core.kernels.bond import LANES, WORK_SIZE, bond_range
 from dem_core.kernels.contact import pair_range, wall_range
 
 BLOCKS = 64
@@ -34,10 +35,12 @@ WORK, STEPS_SUMMED = range(2)
 
 
 def scratch_arrays(n_walls: int, n_groups: int):
-    """Per-block sums reused every step: wall forces, grip forces, first bad particle and
-    largest displacement of each block."""
+    """Arrays reused every step: the per-block sums (wall forces, grip forces, first bad
+    particle and largest displacement of each block) and each thread's work arrays."""
+    threads = numba.config.NUMBA_NUM_THREADS
     return (np.zeros((BLOCKS, n_walls, 3)), np.zeros((BLOCKS, max(n_groups, 1), 3)),
-            np.full(BLOCKS, -1, np.int64), np.zeros(BLOCKS))
+            np.full(BLOCKS, -1, np.int64), np.zeros(BLOCKS), np.zeros((threads, WORK_SIZE)),
+            np.zeros((threads, LANES), np.int64))
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -59,7 +62,7 @@ def compute_forces(step, dt, particles, pairs, bonds, walls, group_vel, options,
     n_walls = point.shape[0]
     n_groups = group_vel.shape[0]
     size = (n + BLOCKS - 1) // BLOCKS
-    wall_blocks, group_blocks, _, _ = scratch
+    wall_blocks, group_blocks, _, _, work, index = scratch
     wall_blocks[:] = 0.0
     group_blocks[:] = 0.0
     for p in prange(n):
@@ -83,7 +86,7 @@ def compute_forces(step, dt, particles, pairs, bonds, walls, group_vel, options,
             bond_range(start, min(start + CHUNK, bond_colours[c + 1]), step, bond_i, bond_j,
                        bond_kind, intact, broken_step, broken_mode, d0, rb, strength, normal,
                        ft, mb, mn, table, moments_on, pos, vel, omega, radius, mass, force,
-                       torque, dt)
+                       torque, dt, work[get_thread_id()], index[get_thread_id()])
     alpha = options[LOCAL_DAMPING]
     for blk in prange(BLOCKS):
         first = blk * size
@@ -136,7 +139,7 @@ def kick_check(dt, particles, skin, scratch):
     n = pos.shape[0]
     size = (n + BLOCKS - 1) // BLOCKS
     half = 0.5 * dt
-    _, _, bad, moved = scratch
+    _, _, bad, moved, _, _ = scratch
     bad[:] = -1
     moved[:] = 0.0
     for blk in prange(BLOCKS):

@@ -15,14 +15,13 @@ def cross(ax, ay, az, bx, by, bz):
 def rotate_between(nx0, ny0, nz0, nx1, ny1, nz1, vx, vy, vz):
     """Rotate v by the rotation that takes unit n0 onto unit n1 (Rodrigues, no division by sin).
 
-    v' = v·c + k × v + k (k·v)/(1 + c) with k = n0 × n1 and c = n0·n1.
+    v' = v·c + k × v + k (k·v)/(1 + c) with k = n0 × n1 and c = n0·n1. Branch-free, so
+    that the loops calling it vectorise; a bond axis never turns by ~180° in one step.
     """
     kx, ky, kz = cross(nx0, ny0, nz0, nx1, ny1, nz1)
     c = nx0 * nx1 + ny0 * ny1 + nz0 * nz1
-    if c <= -0.999999:
-        return vx, vy, vz
     wx, wy, wz = cross(kx, ky, kz, vx, vy, vz)
-    f = (kx * vx + ky * vy + kz * vz) / (1.0 + c)
+    f = (kx * vx + ky * vy + kz * vz) / max(1.0 + c, 1e-300)
     return vx * c + wx + kx * f, vy * c + wy + ky * f, vz * c + wz + kz * f
 
 
@@ -31,10 +30,9 @@ def rotate_about(nx, ny, nz, angle, vx, vy, vz):
     """Rotate v about unit axis n by ``angle`` (a per-step spin, |angle| ≪ 1).
 
     Uses the unit quaternion (1, n·angle/2)/√(1 + angle²/4): an exact rotation by
-    2·atan(angle/2) = angle − angle³/12 + …, without trigonometric calls.
+    2·atan(angle/2) = angle − angle³/12 + …, without trigonometric calls (and returns v
+    unchanged at angle 0).
     """
-    if angle == 0.0:
-        return vx, vy, vz
     h = 0.5 * angle
     w = 1.0 / math.sqrt(1.0 + h * h)
     ux = nx * h * w
