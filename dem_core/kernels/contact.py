@@ -40,14 +40,14 @@ def hertz_mindlin(delta, rstar, estar, gstar, mstar, damping, mu, nx, ny, nz,
     tx = vx - vn * nx
     ty = vy - vn * ny
     tz = vz - vn * nz
-    old = math.sqrt(hx * hx + hy * hy + hz * hz)
+    old2 = hx * hx + hy * hy + hz * hz
     hn = hx * nx + hy * ny + hz * nz
     hx -= hn * nx
     hy -= hn * ny
     hz -= hn * nz
-    new = math.sqrt(hx * hx + hy * hy + hz * hz)
-    if new > 0.0:
-        scale = old / new
+    new2 = hx * hx + hy * hy + hz * hz
+    if new2 > 0.0:
+        scale = math.sqrt(old2 / new2)
         hx *= scale
         hy *= scale
         hz *= scale
@@ -58,10 +58,10 @@ def hertz_mindlin(delta, rstar, estar, gstar, mstar, damping, mu, nx, ny, nz,
     ftx = -st * hx - ct * tx
     fty = -st * hy - ct * ty
     ftz = -st * hz - ct * tz
-    ft = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+    ft2 = ftx * ftx + fty * fty + ftz * ftz
     limit = mu * abs(fn)
-    if ft > limit:
-        scale = limit / ft
+    if ft2 > limit * limit:
+        scale = limit / math.sqrt(ft2)
         ftx *= scale
         fty *= scale
         ftz *= scale

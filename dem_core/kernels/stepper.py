@@ -24,6 +24,7 @@ from dem_core.kernels.contact import pair_range, wall_range
 
 BLOCKS = 64
 CHUNK = 256  # pairs or bonds per parallel task
+APART = 64  # padding after each thread's work row: two threads never write one cache line
 OK = 0
 REBUILD = 1
 NON_FINITE = 2
@@ -39,8 +40,8 @@ def scratch_arrays(n_walls: int, n_groups: int):
     particle and largest displacement of each block) and each thread's work arrays."""
     threads = numba.config.NUMBA_NUM_THREADS
     return (np.zeros((BLOCKS, n_walls, 3)), np.zeros((BLOCKS, max(n_groups, 1), 3)),
-            np.full(BLOCKS, -1, np.int64), np.zeros(BLOCKS), np.zeros((threads, WORK_SIZE)),
-            np.zeros((threads, LANES), np.int64))
+            np.full(BLOCKS, -1, np.int64), np.zeros(BLOCKS), np.zeros((threads, WORK_SIZE + APART)),
+            np.zeros((threads, LANES + APART), np.int64))
 
 
 @njit(cache=True, nogil=True, parallel=True)
