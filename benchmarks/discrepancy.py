@@ -18,11 +18,8 @@ import statistics
 import sys
 import time
 
-from service.campaign import specimen_seeds
-from service.discrepancy import Discrepancy, discrepancy_settings
-from service.schemas import DiscrepancyIn
-from service.synthetic import CONDITIONS, HIDDEN, MODEL_PARAMETERS, STUDY, synthetic_measurements
-from service.workflow import LocalRunner, run_locally
+from service.synthetic import HIDDEN, analyse_synthetic
+from service.workflow import LocalRunner
 
 SIMULATOR = "service.dem_simulator:simulate"
 # A second, weaker strength of each effect (about half the first one's movement).
@@ -39,15 +36,7 @@ WEAKER = {
 def analyse(runner: LocalRunner, hidden: dict, seed: int) -> dict:
     """One analysis of synthetic data with ``hidden`` effects and noise seed ``seed``;
     a failed one stops the benchmark with its reason."""
-    placeholder = DiscrepancyIn(model={"parameters": MODEL_PARAMETERS},
-                                measurements=[{"name": "x", "replicates": [{}]}]).model_dump()
-    measurements, _ = synthetic_measurements(runner, STUDY, MODEL_PARAMETERS, CONDITIONS,
-                                             hidden, specimen_seeds(placeholder), 0.03, 5,
-                                             seed)
-    body = DiscrepancyIn(model={"parameters": MODEL_PARAMETERS},
-                         measurements=measurements).model_dump()
-    settings = discrepancy_settings(body, STUDY, MODEL_PARAMETERS)
-    campaign = run_locally(Discrepancy(), STUDY, settings, runner)
+    campaign, _ = analyse_synthetic(runner, hidden, seed)
     if campaign["state"] != "succeeded":
         raise SystemExit(f"analysis failed: {campaign['error']}")
     return campaign

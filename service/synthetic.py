@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from service.discrepancy import FEATURES, condition_overrides
-from service.workflow import LocalRunner, study_view
+from service.campaign import specimen_seeds
+from service.discrepancy import FEATURES, Discrepancy, condition_overrides, discrepancy_settings
+from service.schemas import DiscrepancyIn
+from service.workflow import LocalRunner, run_locally, study_view
 
 
 def synthetic_measurements(runner: LocalRunner, study: dict, model_parameters: dict,
@@ -78,3 +80,24 @@ HIDDEN = {
     "moisture": {"moisture.softening_per_percent": 0.015},
     "rolling": {"rolling.friction": 1.0},
 }
+
+
+def analyse_synthetic(runner: LocalRunner, hidden: dict[str, float], noise_seed: int = 0,
+                      conditions: list[dict] = CONDITIONS, **options) -> tuple[dict, dict]:
+    """(campaign, true means): the discrepancy workflow, run locally on ``runner``, on
+    synthetic measurements of the scenario above with ``hidden`` effects (3 % noise, 5
+    replicates). ``options`` are the request's other fields (e.g. ``calibration``).
+
+    The truth is simulated on the packings the analysis itself will use (the request's
+    default seeds).
+    """
+    model = {"parameters": MODEL_PARAMETERS}
+    defaults = DiscrepancyIn(model=model, measurements=[{"name": "none", "replicates": [{}]}],
+                             **options).model_dump()
+    measurements, truth = synthetic_measurements(runner, STUDY, MODEL_PARAMETERS, conditions,
+                                                 hidden, specimen_seeds(defaults),
+                                                 noise_cv=0.03, replicates=5,
+                                                 seed=noise_seed)
+    body = DiscrepancyIn(model=model, measurements=measurements, **options).model_dump()
+    settings = discrepancy_settings(body, STUDY, MODEL_PARAMETERS)
+    return run_locally(Discrepancy(), STUDY, settings, runner), truth

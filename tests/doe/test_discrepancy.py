@@ -115,7 +115,6 @@ def test_a_hidden_pattern_is_named_and_a_copy_of_it_is_indistinguishable():
     s_a = rng.normal(0, 0.1, size=(32, 1))
     s_b = rng.normal(0, 0.1, size=(32, 1))
     data, predicted = _null_data(rng)
-    keys = list(data)
     shifted = {k: v * (1 + 0.8 * s_a[i, 0]) for i, (k, v) in enumerate(data.items())}
     table = residual_table(shifted, predicted)
     candidates = {"a": (s_a, [[0, 2]], None), "b": (s_b, [[0, 2]], None)}
@@ -126,7 +125,6 @@ def test_a_hidden_pattern_is_named_and_a_copy_of_it_is_indistinguishable():
     ranking = rank_candidates(table["residual"], table["residual_se"], candidates, 32)
     assert ranking.named is None
     assert set(ranking.indistinguishable) == {"a", "a_again"}
-    assert len(keys) == 32
 
 
 def test_separating_measurements_rank_points_by_the_candidates_difference():

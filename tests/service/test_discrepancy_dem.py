@@ -7,17 +7,9 @@ candidates' signatures are simulated once for the whole module.
 import numpy as np
 import pytest
 
-from service.campaign import specimen_seeds
-from service.discrepancy import FEATURES, Discrepancy, discrepancy_settings
-from service.schemas import DiscrepancyIn
-from service.synthetic import (
-    CONDITIONS,
-    HIDDEN,
-    MODEL_PARAMETERS,
-    STUDY,
-    synthetic_measurements,
-)
-from service.workflow import LocalRunner, run_locally
+from service.discrepancy import FEATURES
+from service.synthetic import CONDITIONS, HIDDEN, analyse_synthetic
+from service.workflow import LocalRunner
 
 SIMULATOR = "service.dem_simulator:simulate"
 
@@ -29,17 +21,7 @@ def runner():
 
 
 def analyse(runner, hidden, noise_seed=0, conditions=CONDITIONS, **options):
-    body = DiscrepancyIn(model={"parameters": MODEL_PARAMETERS},
-                         measurements=[{"name": "placeholder", "replicates": [{}]}],
-                         **options).model_dump()
-    measurements, truth = synthetic_measurements(runner, STUDY, MODEL_PARAMETERS, conditions,
-                                                 hidden, specimen_seeds(body),
-                                                 noise_cv=0.03, replicates=5,
-                                                 seed=noise_seed)
-    body = DiscrepancyIn(model={"parameters": MODEL_PARAMETERS}, measurements=measurements,
-                         **options).model_dump()
-    settings = discrepancy_settings(body, STUDY, MODEL_PARAMETERS)
-    campaign = run_locally(Discrepancy(), STUDY, settings, runner)
+    campaign, truth = analyse_synthetic(runner, hidden, noise_seed, conditions, **options)
     assert campaign["state"] == "succeeded", campaign["error"]
     return campaign["outputs"], truth
 
