@@ -24,7 +24,7 @@ import math
 
 from numba import njit
 
-from dem_core.kernels.vector import cross, rotate_about, rotate_between
+from dem_core.kernels.vector import ERRORS, FAST, cross, rotate_about, rotate_between
 
 # Columns of the bond parameter table, one row per bond kind (pair of materials).
 NORMAL_STIFFNESS = 0
@@ -37,12 +37,6 @@ TABLE_COLUMNS = 6
 
 TENSILE = 1
 SHEAR = 2
-# Fused multiply-adds, reciprocal division and no signed zeros; never "no NaN/inf", so
-# the blow-up checks keep working. The numpy error model lets a division by zero give
-# inf (caught by those checks) instead of a branch per division, which keeps the
-# arithmetic loop free of branches so that LLVM vectorises it across bonds.
-FAST = {"contract", "arcp", "nsz"}
-ERRORS = "numpy"
 
 # Rows of the work array, flattened with a constant row length ROW (LANES columns, one
 # per intact bond of a block, padded off a power of two so that the rows do not share

@@ -16,11 +16,7 @@ import math
 
 from numba import njit
 
-from dem_core.kernels.vector import cross
-
-# A division by zero gives inf (which the blow-up checks catch) rather than a branch per
-# division that raises.
-ERRORS = "numpy"
+from dem_core.kernels.vector import ERRORS, cross
 
 
 @njit(cache=True, nogil=True, inline="always")

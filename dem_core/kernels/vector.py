@@ -1,17 +1,25 @@
-"""Small 3-vector helpers on scalars, inlined into the kernels."""
+"""Small 3-vector helpers on scalars, inlined into the kernels, and the kernels' shared
+floating-point options."""
 
 import math
 
 from numba import njit
 
+# Fused multiply-adds, reciprocal division and no signed zeros; never "no NaN/inf", so the
+# blow-up checks keep working.
+FAST = {"contract", "arcp", "nsz"}
+# A division by zero gives inf (caught by those checks) instead of a branch per division
+# that raises: a loop without branches is one LLVM can vectorise.
+ERRORS = "numpy"
 
-@njit(cache=True, nogil=True, inline="always", fastmath={"contract", "arcp", "nsz"})
+
+@njit(cache=True, nogil=True, inline="always", fastmath=FAST)
 def cross(ax, ay, az, bx, by, bz):
     """a × b."""
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True, nogil=True, inline="always", fastmath={"contract", "arcp", "nsz"})
+@njit(cache=True, nogil=True, inline="always", fastmath=FAST)
 def rotate_between(nx0, ny0, nz0, nx1, ny1, nz1, vx, vy, vz):
     """Rotate v by the rotation that takes unit n0 onto unit n1 (Rodrigues, no division by sin).
 
@@ -25,7 +33,7 @@ def rotate_between(nx0, ny0, nz0, nx1, ny1, nz1, vx, vy, vz):
     return vx * c + wx + kx * f, vy * c + wy + ky * f, vz * c + wz + kz * f
 
 
-@njit(cache=True, nogil=True, inline="always", fastmath={"contract", "arcp", "nsz"})
+@njit(cache=True, nogil=True, inline="always", fastmath=FAST)
 def rotate_about(nx, ny, nz, angle, vx, vy, vz):
     """Rotate v about unit axis n by ``angle`` (a per-step spin, |angle| ≪ 1).
 
