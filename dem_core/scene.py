@@ -25,7 +25,7 @@ import numpy as np
 
 from dem_core.errors import InvalidSpecError, SimulationBlowUp, UnstableTimeStepError
 from dem_core.kernels import bond as bond_kernel
-from dem_core.kernels.neighbors import build_pairs, carry_history, colour_edges
+from dem_core.kernels.neighbors import build_pairs, carry_history, slab_schedule
 from dem_core.kernels.stepper import (
     BOND_MOMENTS,
     GRAVITY_X,
@@ -366,8 +366,8 @@ class Scene:
         self.group_angular_velocity_rad_s = np.ascontiguousarray(
             self.group_angular_velocity_rad_s)
         compute_forces(self.step, self.time_step_s, self._particles(), self._pairs(),
-                       self._bond_tuple(), self._wall_tuple(), self.group_velocity_m_s,
-                       self._options, self._wall_step, self._group_step, self._scratch)
+                       self._bond_tuple(), self._wall_tuple(), self._options,
+                       self._wall_step, self._group_step, self._scratch)
         self.reset_sums()
         self._start_positions = self.positions_m.copy()
         self._energy_reference_j = (self.kinetic_energy_j() + self.bond_energy_j()
@@ -419,12 +419,12 @@ class Scene:
             strength = np.zeros(0)
         else:
             first, second, kinds, strength = self._bonds
-        order, colours = colour_edges(first, second, len(self.radius_m))
+        order, self._bond_tasks, self._bond_phases = slab_schedule(first, second,
+                                                                   self.positions_m)
         self.bond_i = np.ascontiguousarray(first[order])
         self.bond_j = np.ascontiguousarray(second[order])
         self.bond_kind = np.ascontiguousarray(kinds[order])
         self.bond_strength = np.ascontiguousarray(strength[order])
-        self._bond_colours = colours
         pos = self.positions_m
         d = pos[self.bond_j] - pos[self.bond_i]
         dist = np.linalg.norm(d, axis=1)
@@ -478,11 +478,11 @@ class Scene:
         first, second = build_pairs(self.positions_m, self.radius_m, self.skin_m)
         history = carry_history(self._pair_i, self._pair_j, self._pair_xi, first, second,
                                 len(self.radius_m))
-        order, colours = colour_edges(first, second, len(self.radius_m))
+        order, self._pair_tasks, self._pair_phases = slab_schedule(first, second,
+                                                                   self.positions_m)
         self._pair_i = np.ascontiguousarray(first[order])
         self._pair_j = np.ascontiguousarray(second[order])
         self._pair_xi = np.ascontiguousarray(history[order])
-        self._pair_colours = colours
         self._reference[:] = self.positions_m
         self.pair_list_builds += 1
 
@@ -493,15 +493,16 @@ class Scene:
                 self._reference, self.external_force_n)
 
     def _pairs(self):
-        return (self._pair_i, self._pair_j, self._pair_xi, self._pair_colours, self._estar,
-                self._gstar, self._damping, self._friction, self._rolling)
+        return (self._pair_i, self._pair_j, self._pair_xi, self._pair_tasks, self._pair_phases,
+                self._estar, self._gstar, self._damping, self._friction, self._rolling)
 
     def _bond_tuple(self):
         return (self.bond_i, self.bond_j, self.bond_kind, self.bond_intact,
                 self.bond_broken_step, self.bond_broken_mode, self.bond_length_m,
                 self.bond_radius_m, self.bond_strength, self.bond_normal,
                 self.bond_shear_force_n, self.bond_bending_moment_n_m,
-                self.bond_twisting_moment_n_m, self.bond_table, self._bond_colours)
+                self.bond_twisting_moment_n_m, self.bond_table, self._bond_tasks,
+                self._bond_phases)
 
     def _wall_tuple(self):
         return (self.wall_kind, self.wall_point_m, self.wall_direction, self.wall_radius_m,

@@ -1,16 +1,33 @@
-"""Neighbour search (cell lists with a Verlet skin), history transfer and edge colouring.
+"""Neighbour search (cell lists with a Verlet skin), history transfer and the slab schedule
+of the pair and bond lists.
 
-Pairs are every (i, j), i < j, closer than R_i + R_j + skin, sorted by the key i·n + j, so a
-rebuilt list finds each surviving pair's tangential history by binary search. The pair and
-bond lists are then split into colours (greedy edge colouring): no particle appears twice in
-a colour, so a colour's forces can be added in parallel without atomics, in an order that
-does not depend on the thread count (results are identical on 1 or N threads).
+Pairs are every (i, j), i < j, closer than R_i + R_j + skin; a rebuilt list finds each
+surviving pair's tangential history by binary search on the key i·n + j. The pair and bond
+lists are then scheduled by slabs (:func:`slab_schedule`): tasks that share no particle
+run in parallel without atomics, in an order that does not depend on the thread count
+(results are identical on 1 or N threads), and each task works on one region of space.
 """
 
 import math
 
 import numpy as np
 from numba import njit, prange
+
+
+@njit(cache=True, nogil=True)
+def _bucket(keys, n_buckets):
+    """Stable counting sort: (order, start), bucket b's items at order[start[b]:start[b + 1]]."""
+    start = np.zeros(n_buckets + 1, np.int64)
+    for k in keys:
+        start[k + 1] += 1
+    for b in range(n_buckets):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    order = np.empty(keys.size, np.int64)
+    for item in range(keys.size):
+        order[fill[keys[item]]] = item
+        fill[keys[item]] += 1
+    return order, start
 
 
 @njit(cache=True, nogil=True)
@@ -34,17 +51,7 @@ def _cells(pos, cell_size):
         cy = int((pos[p, 1] - lo[1]) / cell_size)
         cz = int((pos[p, 2] - lo[2]) / cell_size)
         cell[p] = (cx * dims[1] + cy) * dims[2] + cz
-    n_cells = dims[0] * dims[1] * dims[2]
-    start = np.zeros(n_cells + 1, np.int64)
-    for p in range(n):
-        start[cell[p] + 1] += 1
-    for c in range(n_cells):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    members = np.empty(n, np.int64)
-    for p in range(n):
-        members[fill[cell[p]]] = p
-        fill[cell[p]] += 1
+    members, start = _bucket(cell, dims[0] * dims[1] * dims[2])
     return lo, dims, start, members, cell_size
 
 
@@ -112,34 +119,79 @@ def carry_history(old_first, old_second, old_history, first, second, n):
     return history
 
 
+MAX_SLABS = 64
+
+
 @njit(cache=True, nogil=True)
-def colour_edges(first, second, n):
-    """Greedy edge colouring: returns (order, colour_start) with edges grouped by colour."""
-    used = np.zeros(n, np.int64)
-    colour = np.empty(first.size, np.int64)
-    n_colours = 0
+def slab_schedule(first, second, pos):
+    """Split the edges (i, j) into tasks and phases; the tasks of a phase share no particle.
+
+    The particles are cut into slabs along the scene's longest axis, each slab wider than
+    the longest edge along that axis, so an edge joins two particles of one slab or of
+    neighbouring slabs: it goes to the task of its lower slab. Even slabs' tasks form
+    phase 0 and odd slabs' tasks phase 1; two tasks of a phase lie at least two slabs
+    apart, so they can add their forces in parallel without atomics, and each particle
+    receives its forces in an order that does not depend on the thread count. There are
+    as many slabs as their width allows, up to MAX_SLABS, rounded down to a multiple of
+    four (so that two or four threads get equal shares of a phase), cut at equal shares of
+    edge ends. An edge that spans more slabs (only one with a non-finite coordinate can)
+    goes to a third phase of one task. Each task keeps the edges in their given order.
+
+    Returns (order, task_start, phase_start): the edges task by task, each task's first
+    edge (in ``order``) and each phase's first task.
+    """
+    n = pos.shape[0]
+    axis = 0
+    extent = -1.0
+    for a in range(3):
+        span = pos[:, a].max() - pos[:, a].min()
+        if span > extent:
+            extent = span
+            axis = a
+    c = pos[:, axis]
+    reach = 0.0
+    ends = np.zeros(n, np.int64)
     for e in range(first.size):
-        taken = used[first[e]] | used[second[e]]
-        c = 0
-        while taken & (np.int64(1) << c):
-            c += 1
-        if c >= 63:
-            raise ValueError("more than 63 edge colours: a particle has too many neighbours")
-        colour[e] = c
-        used[first[e]] |= np.int64(1) << c
-        used[second[e]] |= np.int64(1) << c
-        n_colours = max(n_colours, c + 1)
-    start = np.zeros(n_colours + 1, np.int64)
+        reach = max(reach, abs(c[second[e]] - c[first[e]]))
+        ends[first[e]] += 1
+        ends[second[e]] += 1
+    by_coordinate = np.argsort(c)
+    widest = 1
+    low = c[by_coordinate[0]]
+    for p in by_coordinate:
+        if c[p] - low > reach:
+            widest += 1
+            low = c[p]
+    n_slabs = min(widest, MAX_SLABS)
+    if n_slabs >= 4:
+        n_slabs -= n_slabs % 4
+    total = 2.0 * first.size
+    slab = np.zeros(n, np.int64)
+    s = 0
+    held = 0
+    low = c[by_coordinate[0]]
+    for p in by_coordinate:
+        if first.size > 0 and held >= (s + 1) * total / n_slabs and c[p] - low > reach:
+            s += 1
+            low = c[p]
+        slab[p] = s
+        held += ends[p]
+    n_slabs = s + 1
+    evens = (n_slabs + 1) // 2
+    odds = n_slabs // 2
+    task = np.empty(first.size, np.int64)
     for e in range(first.size):
-        start[colour[e] + 1] += 1
-    for c in range(n_colours):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    order = np.empty(first.size, np.int64)
-    for e in range(first.size):
-        order[fill[colour[e]]] = e
-        fill[colour[e]] += 1
-    return order, start
+        a = min(slab[first[e]], slab[second[e]])
+        if max(slab[first[e]], slab[second[e]]) - a > 1:
+            task[e] = evens + odds
+        elif a % 2 == 0:
+            task[e] = a // 2
+        else:
+            task[e] = evens + a // 2
+    n_tasks = evens + odds + 1
+    order, task_start = _bucket(task, n_tasks)
+    phase_start = np.array([0, evens, evens + odds, n_tasks], np.int64)
+    return order, task_start, phase_start
 
 
 @njit(cache=True, nogil=True, parallel=True)

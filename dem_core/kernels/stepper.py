@@ -23,7 +23,6 @@ from dem_core.kernels.bond import LANES, WORK_SIZE, bond_range
 from dem_core.kernels.contact import pair_range, wall_range
 
 BLOCKS = 64
-CHUNK = 256  # pairs or bonds per parallel task
 APART = 64  # padding after each thread's work row: two threads never write one cache line
 OK = 0
 REBUILD = 1
@@ -45,8 +44,8 @@ def scratch_arrays(n_walls: int, n_groups: int):
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def compute_forces(step, dt, particles, pairs, bonds, walls, group_vel, options,
-                   wall_step, group_step, scratch):
+def compute_forces(step, dt, particles, pairs, bonds, walls, options, wall_step, group_step,
+                   scratch):
     """Zero and recompute every force and torque at the current positions.
 
     Fills ``wall_step`` (force on each wall) and ``group_step`` (force on each grip group);
@@ -54,44 +53,43 @@ def compute_forces(step, dt, particles, pairs, bonds, walls, group_vel, options,
     """
     (pos, vel, omega, force, torque, radius, mass, inv_mass, _, material, group, _,
      external) = particles
-    (pair_i, pair_j, pair_xi, pair_colours, estar, gstar, damping, friction, rolling) = pairs
+    (pair_i, pair_j, pair_xi, pair_tasks, pair_phases, estar, gstar, damping, friction,
+     rolling) = pairs
     (bond_i, bond_j, bond_kind, intact, broken_step, broken_mode, d0, rb, strength, normal,
-     ft, mb, mn, table, bond_colours) = bonds
+     ft, mb, mn, table, bond_tasks, bond_phases) = bonds
     (kind, point, direction, wall_radius, wall_vel, w_estar, w_gstar, w_damping, w_friction,
      w_rolling, wall_xi) = walls
     n = pos.shape[0]
-    n_walls = point.shape[0]
-    n_groups = group_vel.shape[0]
     size = (n + BLOCKS - 1) // BLOCKS
     wall_blocks, group_blocks, _, _, work, index = scratch
-    wall_blocks[:] = 0.0
-    group_blocks[:] = 0.0
     for p in prange(n):
         for a in range(3):
             force[p, a] = 0.0
             torque[p, a] = 0.0
-    for c in range(pair_colours.size - 1):
-        low = pair_colours[c]
-        tasks = (pair_colours[c + 1] - low + CHUNK - 1) // CHUNK
-        for t in prange(tasks):
-            start = low + t * CHUNK
-            pair_range(start, min(start + CHUNK, pair_colours[c + 1]), pair_i, pair_j, pos,
-                       vel, omega, radius, mass, material, estar, gstar, damping, friction,
-                       rolling, pair_xi, force, torque, dt)
+    # The tasks of one phase share no particle (see neighbors.slab_schedule); a phase
+    # without edges starts no parallel region.
+    for phase in range(pair_phases.size - 1):
+        if pair_tasks[pair_phases[phase]] == pair_tasks[pair_phases[phase + 1]]:
+            continue
+        for t in prange(pair_phases[phase], pair_phases[phase + 1]):
+            pair_range(pair_tasks[t], pair_tasks[t + 1], pair_i, pair_j, pos, vel, omega,
+                       radius, mass, material, estar, gstar, damping, friction, rolling,
+                       pair_xi, force, torque, dt)
     moments_on = options[BOND_MOMENTS] != 0.0
-    for c in range(bond_colours.size - 1):
-        low = bond_colours[c]
-        tasks = (bond_colours[c + 1] - low + CHUNK - 1) // CHUNK
-        for t in prange(tasks):
-            start = low + t * CHUNK
-            bond_range(start, min(start + CHUNK, bond_colours[c + 1]), step, bond_i, bond_j,
-                       bond_kind, intact, broken_step, broken_mode, d0, rb, strength, normal,
-                       ft, mb, mn, table, moments_on, pos, vel, omega, radius, mass, force,
-                       torque, dt, work[get_thread_id()], index[get_thread_id()])
+    for phase in range(bond_phases.size - 1):
+        if bond_tasks[bond_phases[phase]] == bond_tasks[bond_phases[phase + 1]]:
+            continue
+        for t in prange(bond_phases[phase], bond_phases[phase + 1]):
+            bond_range(bond_tasks[t], bond_tasks[t + 1], step, bond_i, bond_j, bond_kind,
+                       intact, broken_step, broken_mode, d0, rb, strength, normal, ft, mb, mn,
+                       table, moments_on, pos, vel, omega, radius, mass, force, torque, dt,
+                       work[get_thread_id()], index[get_thread_id()])
     alpha = options[LOCAL_DAMPING]
     for blk in prange(BLOCKS):
         first = blk * size
         last = min(n, (blk + 1) * size)
+        wall_blocks[blk] = 0.0
+        group_blocks[blk] = 0.0
         wall_range(first, last, kind, point, direction, wall_radius, wall_vel, pos, vel,
                    omega, radius, mass, material, w_estar, w_gstar, w_damping, w_friction,
                    w_rolling, wall_xi, force, torque, dt, wall_blocks[blk])
@@ -107,12 +105,21 @@ def compute_forces(step, dt, particles, pairs, bonds, walls, group_vel, options,
                 for a in range(3):
                     force[p, a] -= alpha * abs(force[p, a]) * np.sign(vel[p, a])
                     torque[p, a] -= alpha * abs(torque[p, a]) * np.sign(omega[p, a])
-    for w in range(n_walls):
+    sum_blocks(wall_blocks, wall_step)
+    sum_blocks(group_blocks, group_step)
+
+
+@njit(cache=True, nogil=True)
+def sum_blocks(blocks, total):
+    """total[k, a] = Σ_blk blocks[blk, k, a], in block order: a plain loop, because in a
+    parallel function numba would turn ``sum()`` into a reduction whose order (and last
+    bit) depends on the thread count."""
+    for k in range(total.shape[0]):
         for a in range(3):
-            wall_step[w, a] = wall_blocks[:, w, a].sum()
-    for g in range(n_groups):
-        for a in range(3):
-            group_step[g, a] = group_blocks[:, g, a].sum()
+            s = 0.0
+            for blk in range(blocks.shape[0]):
+                s += blocks[blk, k, a]
+            total[k, a] = s
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -141,9 +148,9 @@ def kick_check(dt, particles, skin, scratch):
     size = (n + BLOCKS - 1) // BLOCKS
     half = 0.5 * dt
     _, _, bad, moved, _, _ = scratch
-    bad[:] = -1
-    moved[:] = 0.0
     for blk in prange(BLOCKS):
+        bad[blk] = -1
+        moved[blk] = 0.0
         for p in range(blk * size, min(n, (blk + 1) * size)):
             if group[p] < 0:
                 for a in range(3):
@@ -185,8 +192,8 @@ def advance(n_steps, first_step, dt, particles, pairs, bonds, walls, group_vel, 
         for w in range(n_walls):
             for a in range(3):
                 point[w, a] += wall_vel[w, a] * dt
-        compute_forces(step, dt, particles, pairs, bonds, walls, group_vel, options,
-                       wall_step, group_step, scratch)
+        compute_forces(step, dt, particles, pairs, bonds, walls, options, wall_step,
+                       group_step, scratch)
         bad, rebuild = kick_check(dt, particles, skin, scratch)
         power = 0.0
         for w in range(n_walls):

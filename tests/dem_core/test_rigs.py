@@ -65,8 +65,8 @@ def test_same_inputs_same_result_and_thread_counts_agree(results):
     assert again.responses == results["tension"].responses
     assert again.curve["force_n"] == results["tension"].curve["force_n"]
     two = run_simulation(spec_for("tension", "test", threads=2))
-    for name, value in results["tension"].responses.items():
-        assert two.responses[name] == pytest.approx(value, rel=1e-9)
+    assert two.responses == results["tension"].responses
+    assert two.curve["force_n"] == results["tension"].curve["force_n"]
 
 
 def test_bad_rig_and_parameter_names_are_refused_by_name():

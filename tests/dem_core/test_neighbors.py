@@ -1,0 +1,65 @@
+"""The slab schedule of pair and bond lists: every edge once, and the tasks of a phase
+never share a particle (so they may add forces in parallel without atomics)."""
+
+import numpy as np
+import pytest
+
+from dem_core.bench import lattice
+from dem_core.kernels.neighbors import build_pairs, slab_schedule
+
+
+def check_schedule(first, second, order, task_start, phase_start):
+    """Every edge exactly once; within each phase no particle in two tasks. Returns the
+    number of tasks of each phase that hold edges."""
+    assert np.array_equal(np.sort(order), np.arange(first.size))
+    assert task_start[0] == 0 and task_start[-1] == first.size
+    assert np.all(np.diff(task_start) >= 0) and np.all(np.diff(phase_start) >= 0)
+    busy = []
+    for phase in range(phase_start.size - 1):
+        owner = {}
+        tasks = 0
+        for t in range(phase_start[phase], phase_start[phase + 1]):
+            edges = order[task_start[t]:task_start[t + 1]]
+            tasks += edges.size > 0
+            for particle in np.concatenate([first[edges], second[edges]]):
+                assert owner.setdefault(int(particle), t) == t, (
+                    f"particle {particle} in tasks {owner[int(particle)]} and {t} of phase "
+                    f"{phase}")
+        busy.append(tasks)
+    return busy
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_random_packing_is_split_into_many_parallel_tasks(seed):
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform([0, 0, 0], [0.05, 0.01, 0.01], size=(3000, 3))
+    radius = rng.uniform(0.4e-3, 0.6e-3, 3000)
+    first, second = build_pairs(pos, radius, 1e-4)
+    order, task_start, phase_start = slab_schedule(first, second, pos)
+    busy = check_schedule(first, second, order, task_start, phase_start)
+    assert busy[0] >= 10 and busy[1] >= 10
+    assert busy[2] == 0  # finite coordinates never need the serial phase
+
+
+def test_a_lattice_with_tied_coordinates_keeps_tasks_apart():
+    pos = lattice((40, 4, 4), 1e-3, (0, 0, 0))
+    first, second = build_pairs(pos, np.full(len(pos), 0.5e-3), 1e-6)
+    order, task_start, phase_start = slab_schedule(first, second, pos)
+    busy = check_schedule(first, second, order, task_start, phase_start)
+    assert busy[0] >= 5 and busy[2] == 0
+
+
+def test_an_edge_to_a_non_finite_particle_goes_to_the_serial_phase():
+    pos = lattice((40, 2, 2), 1e-3, (0, 0, 0))
+    first, second = build_pairs(pos, np.full(len(pos), 0.5e-3), 1e-6)
+    far = np.flatnonzero(first == 0)
+    pos[second[far[0]]] = np.nan
+    order, task_start, phase_start = slab_schedule(first, second, pos)
+    busy = check_schedule(first, second, order, task_start, phase_start)
+    assert busy[2] == 1
+
+
+def test_no_edges_no_work():
+    order, task_start, phase_start = slab_schedule(np.zeros(0, np.int32),
+                                                   np.zeros(0, np.int32), np.zeros((1, 3)))
+    assert order.size == 0 and task_start[-1] == 0 and phase_start.size == 4
