@@ -4,9 +4,9 @@
 rig, loads it at constant speed and returns plain, picklable data: the responses
 (``peak_force_n``, ``displacement_at_peak_m``, ``initial_stiffness_n_per_m``,
 ``work_to_failure_j``), the force–displacement curve, broken bonds by pair type over time,
-and diagnostics (time step, steps, wall time, the kernels' one-off warm-up (the first
-sample's stepping time less the second's), bond updates per second, the kinetic-to-work
-ratio that tells whether the run was quasi-static, local damping and density scaling).
+and diagnostics (time step, steps, wall time, the kernels' one-off warm-up (see
+:func:`warm_up`), bond updates per second, the kinetic-to-work ratio that tells whether
+the run was quasi-static, local damping and density scaling).
 """
 
 from __future__ import annotations
@@ -138,6 +138,25 @@ def _broken_by_pair(scene: Scene) -> dict[str, int]:
     return {pair: int(np.sum(kinds == k)) for k, pair in enumerate(PAIRS)}
 
 
+_warmed_up = False
+
+
+def warm_up() -> float:
+    """Compile the kernels (or load them from numba's cache) once per process, by building
+    the test-fidelity bending scene and stepping it twice; returns the seconds that took
+    (0 once done). A process's first run would otherwise carry that time, which on a cold
+    cache is many times the run itself."""
+    global _warmed_up
+    if _warmed_up:
+        return 0.0
+    started = time.perf_counter()
+    scene, _, _ = build_scene(spec_for("three-point-bending", "test"))
+    scene.prepare()
+    scene.run(2)
+    _warmed_up = True
+    return time.perf_counter() - started
+
+
 def run_simulation(spec: RunSpec, progress: Callable[[float], None] | None = None) -> RunResult:
     """Load the specimen in its rig until failure; ``progress(fraction)`` after each sample.
 
@@ -152,6 +171,7 @@ def run_simulation(spec: RunSpec, progress: Callable[[float], None] | None = Non
 
     if spec.threads is not None:
         numba.set_num_threads(max(1, min(spec.threads, numba.config.NUMBA_NUM_THREADS)))
+    compiled_s = warm_up()
     started = time.perf_counter()
     scene, probe, info = build_scene(spec)
     dt = scene.prepare(spec.time_step_s)
@@ -201,7 +221,7 @@ def run_simulation(spec: RunSpec, progress: Callable[[float], None] | None = Non
         "time_step_limit_s": scene.time_step_limit_s,
         "time_step_limited_by": scene.time_step_mode,
         "wall_s": wall_s,
-        "warmup_s": max(0.0, chunk_s[0] - chunk_s[-1]),
+        "warmup_s": compiled_s + max(0.0, chunk_s[0] - chunk_s[-1]),
         "bond_updates_per_s": scene.n_bonds * scene.step / max(stepping_s, 1e-9),
         "kinetic_to_work_ratio": (curve["kinetic_energy_j"][at_peak] / work_at_peak
                                   if work_at_peak > 0 else math.nan),

@@ -123,6 +123,30 @@ MAX_SLABS = 64
 
 
 @njit(cache=True, nogil=True)
+def _cut(c, by_coordinate, ends, reach, target):
+    """Cut the particles, in coordinate order, into slabs of at least 1/``target`` of the
+    edge ends each, a cut only where the slab begun is wider than ``reach`` and none after
+    the last edge end. Returns (slab of each particle, slabs made, largest slab's ends)."""
+    total = ends.sum()
+    share = total / target
+    slab = np.zeros(c.size, np.int64)
+    s = 0
+    held = 0
+    begun = 0
+    largest = 0
+    low = c[by_coordinate[0]]
+    for p in by_coordinate:
+        if held < total and held - begun >= share and c[p] - low > reach:
+            largest = max(largest, held - begun)
+            s += 1
+            begun = held
+            low = c[p]
+        slab[p] = s
+        held += ends[p]
+    return slab, s + 1, max(largest, held - begun)
+
+
+@njit(cache=True, nogil=True)
 def slab_schedule(first, second, pos):
     """Split the edges (i, j) into tasks and phases; the tasks of a phase share no particle.
 
@@ -131,11 +155,14 @@ def slab_schedule(first, second, pos):
     neighbouring slabs: it goes to the task of its lower slab. Even slabs' tasks form
     phase 0 and odd slabs' tasks phase 1; two tasks of a phase lie at least two slabs
     apart, so they can add their forces in parallel without atomics, and each particle
-    receives its forces in an order that does not depend on the thread count. There are
-    as many slabs as their width allows, up to MAX_SLABS, rounded down to a multiple of
-    four (so that two or four threads get equal shares of a phase), cut at equal shares of
-    edge ends. An edge that spans more slabs (only one with a non-finite coordinate can)
-    goes to a third phase of one task. Each task keeps the edges in their given order.
+    receives its forces in an order that does not depend on the thread count. The cuts
+    fall at equal shares of edge ends (:func:`_cut`). The number of slabs is a multiple of
+    four where it can be, so that a phase's tasks split evenly between two threads: as
+    many as the width rule allows over the particles that have edges, up to MAX_SLABS,
+    and four fewer at a time while the width rule leaves fewer slabs than that or makes
+    one hold more than 1.5 shares (a dense region narrower than its share of slabs). An
+    edge that spans more slabs (only one with a non-finite coordinate can) goes to a
+    third phase of one task. Each task keeps the edges in their given order.
 
     Returns (order, task_start, phase_start): the edges task by task, each task's first
     edge (in ``order``) and each phase's first task.
@@ -156,27 +183,19 @@ def slab_schedule(first, second, pos):
         ends[first[e]] += 1
         ends[second[e]] += 1
     by_coordinate = np.argsort(c)
-    widest = 1
-    low = c[by_coordinate[0]]
+    widest = 0
+    low = -np.inf
     for p in by_coordinate:
-        if c[p] - low > reach:
+        if ends[p] > 0 and not c[p] - low <= reach:
             widest += 1
             low = c[p]
-    n_slabs = min(widest, MAX_SLABS)
-    if n_slabs >= 4:
-        n_slabs -= n_slabs % 4
-    total = 2.0 * first.size
-    slab = np.zeros(n, np.int64)
-    s = 0
-    held = 0
-    low = c[by_coordinate[0]]
-    for p in by_coordinate:
-        if first.size > 0 and held >= (s + 1) * total / n_slabs and c[p] - low > reach:
-            s += 1
-            low = c[p]
-        slab[p] = s
-        held += ends[p]
-    n_slabs = s + 1
+    target = min(max(widest, 1), MAX_SLABS)
+    if target >= 4:
+        target -= target % 4
+    slab, n_slabs, largest = _cut(c, by_coordinate, ends, reach, target)
+    while target > 4 and (n_slabs < target or largest > 1.5 * 2 * first.size / target):
+        target -= 4
+        slab, n_slabs, largest = _cut(c, by_coordinate, ends, reach, target)
     evens = (n_slabs + 1) // 2
     odds = n_slabs // 2
     task = np.empty(first.size, np.int64)

@@ -63,3 +63,20 @@ def test_no_edges_no_work():
     order, task_start, phase_start = slab_schedule(np.zeros(0, np.int32),
                                                    np.zeros(0, np.int32), np.zeros((1, 3)))
     assert order.size == 0 and task_start[-1] == 0 and phase_start.size == 4
+
+
+def test_an_edge_less_cloud_gets_no_tasks_and_two_threads_get_equal_shares():
+    rng = np.random.default_rng(2)
+    dense = rng.uniform([0, 0, 0], [0.01, 0.01, 0.03], size=(4000, 3))
+    cloud = rng.uniform([0, 0, 0.04], [0.01, 0.01, 0.2], size=(300, 3))
+    pos = np.vstack([dense, cloud])
+    first, second = build_pairs(pos, np.full(len(pos), 0.5e-3), 1e-4)
+    order, task_start, phase_start = slab_schedule(first, second, pos)
+    check_schedule(first, second, order, task_start, phase_start)
+    for phase in (0, 1):
+        sizes = np.diff(task_start[phase_start[phase]:phase_start[phase + 1] + 1])
+        assert np.count_nonzero(sizes == 0) <= 1
+        # numba's prange gives each of two threads one contiguous half of the tasks
+        half = (sizes.size + 1) // 2
+        shares = sizes[:half].sum(), sizes[half:].sum()
+        assert min(shares) > 0.8 * max(shares), (phase, sizes.tolist())

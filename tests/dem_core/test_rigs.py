@@ -1,5 +1,10 @@
 """The four rigs at the "test" fidelity, the responses they report, and reproducibility."""
 
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -78,3 +83,29 @@ def test_bad_rig_and_parameter_names_are_refused_by_name():
         spec_for("tension", "ultra")
     with pytest.raises(InvalidSpecError, match=r"moisture\.colour"):
         spec_for("tension", "test", effects={"moisture.colour": 1.0})
+
+
+WARM_UP_PROBE = """
+import json, time
+from dem_core.simulate import run_simulation, spec_for
+seconds, warm_ups = [], []
+for _ in range(2):
+    started = time.perf_counter()
+    result = run_simulation(spec_for("tension", "test", threads=1))
+    seconds.append(time.perf_counter() - started)
+    warm_ups.append(result.diagnostics["warmup_s"])
+print(json.dumps([seconds, warm_ups]))
+"""
+
+
+def test_a_process_s_first_run_reports_its_kernel_compilation_as_warm_up(tmp_path):
+    # A cold numba cache, as a fresh worker has: the first run compiles every kernel.
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", WARM_UP_PROBE], env=env, check=True,
+                         capture_output=True, text=True)
+    (first_s, second_s), (first_warm_up, second_warm_up) = json.loads(
+        out.stdout.strip().splitlines()[-1])
+    extra_s = first_s - second_s
+    assert extra_s > 5.0
+    assert first_warm_up == pytest.approx(extra_s, rel=0.2)
+    assert second_warm_up < 0.1 * first_warm_up
