@@ -4,8 +4,8 @@
 rig, loads it at constant speed and returns plain, picklable data: the responses
 (``peak_force_n``, ``displacement_at_peak_m``, ``initial_stiffness_n_per_m``,
 ``work_to_failure_j``), the force–displacement curve, broken bonds by pair type over time,
-and diagnostics (time step, steps, wall time, the kernels' one-off warm-up (see
-:func:`warm_up`), bond updates per second, the kinetic-to-work ratio that tells whether
+and diagnostics (time step, steps, wall time (without the warm-up), the kernels' one-off
+warm-up (see :func:`warm_up`), bond updates per second, the kinetic-to-work ratio that tells whether
 the run was quasi-static, local damping and density scaling).
 """
 
@@ -149,11 +149,11 @@ def warm_up() -> float:
     global _warmed_up
     if _warmed_up:
         return 0.0
+    _warmed_up = True  # tried once: a failure here is the run's own to report
     started = time.perf_counter()
     scene, _, _ = build_scene(spec_for("three-point-bending", "test"))
     scene.prepare()
     scene.run(2)
-    _warmed_up = True
     return time.perf_counter() - started
 
 

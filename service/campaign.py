@@ -160,18 +160,23 @@ def start_timing(study: dict, settings: dict) -> list[DesignSpec]:
 
 def finish_timing(study: dict, settings: dict, runs: list[dict], campaign: dict,
                   parallel_runs: int) -> StageOutcome:
-    """The expected wall time: the timing run's time × runs to come ÷ parallel runs."""
+    """The expected wall time: the timing run's time × runs to come ÷ parallel runs, plus one
+    more warm-up when other workers (each with its own kernel cache) will pay theirs, side
+    by side, on their first runs."""
     run = runs[0]
     warmup_s = float((run["curve"].get("diagnostics") or {}).get("warmup_s") or 0.0)
     run_s = float(run["finished_unix_s"] - run["started_unix_s"]) - warmup_s
     design = plackett_burman(settings["factors"], settings["screening"]["n_runs"])
     count = expected_runs(settings, design.n_runs)
-    expected = run_s * count / max(1, parallel_runs) + (time.time() - campaign["created_unix_s"])
+    others_warm_up_s = warmup_s if parallel_runs > 1 else 0.0
+    expected = (run_s * count / max(1, parallel_runs) + others_warm_up_s
+                + (time.time() - campaign["created_unix_s"]))
     return StageOutcome({"timing": {"run_wall_s": run_s, "warmup_s": warmup_s,
                                     "runs_expected": count, "parallel_runs": parallel_runs,
                                     "expected_wall_s": expected,
                                     "note": "from one run at the centre, less its one-off "
-                                            "kernel warm-up; path extensions add to it"}},
+                                            "kernel warm-up (added once for the other "
+                                            "workers); path extensions add to it"}},
                         "screening", expected_wall_s=expected)
 
 

@@ -124,26 +124,30 @@ MAX_SLABS = 64
 
 @njit(cache=True, nogil=True)
 def _cut(c, by_coordinate, ends, reach, target):
-    """Cut the particles, in coordinate order, into slabs of at least 1/``target`` of the
-    edge ends each, a cut only where the slab begun is wider than ``reach`` and none after
-    the last edge end. Returns (slab of each particle, slabs made, largest slab's ends)."""
+    """Cut the particles, in coordinate order, into up to ``target`` slabs, each holding at
+    least an equal share of the edge ends still to place (so that no slab is left short at
+    the end), a cut only where the slab begun is wider than ``reach`` and none after the
+    last edge end. Returns (slab of each particle, slabs made, the most and the fewest edge
+    ends a slab holds)."""
     total = ends.sum()
-    share = total / target
     slab = np.zeros(c.size, np.int64)
     s = 0
     held = 0
     begun = 0
-    largest = 0
+    most = 0
+    fewest = total
     low = c[by_coordinate[0]]
     for p in by_coordinate:
-        if held < total and held - begun >= share and c[p] - low > reach:
-            largest = max(largest, held - begun)
+        if (held < total and s + 1 < target and held - begun >= (total - begun) / (target - s)
+                and c[p] - low > reach):
+            most = max(most, held - begun)
+            fewest = min(fewest, held - begun)
             s += 1
             begun = held
             low = c[p]
         slab[p] = s
         held += ends[p]
-    return slab, s + 1, max(largest, held - begun)
+    return slab, s + 1, max(most, held - begun), min(fewest, held - begun)
 
 
 @njit(cache=True, nogil=True)
@@ -159,8 +163,9 @@ def slab_schedule(first, second, pos):
     fall at equal shares of edge ends (:func:`_cut`). The number of slabs is a multiple of
     four where it can be, so that a phase's tasks split evenly between two threads: as
     many as the width rule allows over the particles that have edges, up to MAX_SLABS,
-    and four fewer at a time while the width rule leaves fewer slabs than that or makes
-    one hold more than 1.5 shares (a dense region narrower than its share of slabs). An
+    and four fewer at a time while the width rule leaves fewer slabs than that or one slab
+    holds more than 1.5 or fewer than 0.5 equal shares (a dense region narrower than its
+    share of slabs, next to a sparse one). An
     edge that spans more slabs (only one with a non-finite coordinate can) goes to a
     third phase of one task. Each task keeps the edges in their given order.
 
@@ -192,10 +197,11 @@ def slab_schedule(first, second, pos):
     target = min(max(widest, 1), MAX_SLABS)
     if target >= 4:
         target -= target % 4
-    slab, n_slabs, largest = _cut(c, by_coordinate, ends, reach, target)
-    while target > 4 and (n_slabs < target or largest > 1.5 * 2 * first.size / target):
+    slab, n_slabs, most, fewest = _cut(c, by_coordinate, ends, reach, target)
+    while target > 4 and (n_slabs < target or most > 1.5 * 2 * first.size / target
+                          or fewest < 0.5 * 2 * first.size / target):
         target -= 4
-        slab, n_slabs, largest = _cut(c, by_coordinate, ends, reach, target)
+        slab, n_slabs, most, fewest = _cut(c, by_coordinate, ends, reach, target)
     evens = (n_slabs + 1) // 2
     odds = n_slabs // 2
     task = np.empty(first.size, np.int64)

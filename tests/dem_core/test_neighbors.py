@@ -65,7 +65,7 @@ def test_no_edges_no_work():
     assert order.size == 0 and task_start[-1] == 0 and phase_start.size == 4
 
 
-def test_an_edge_less_cloud_gets_no_tasks_and_two_threads_get_equal_shares():
+def test_a_sparse_cloud_gets_no_idle_tasks_and_two_threads_get_equal_shares():
     rng = np.random.default_rng(2)
     dense = rng.uniform([0, 0, 0], [0.01, 0.01, 0.03], size=(4000, 3))
     cloud = rng.uniform([0, 0, 0.04], [0.01, 0.01, 0.2], size=(300, 3))
@@ -79,4 +79,4 @@ def test_an_edge_less_cloud_gets_no_tasks_and_two_threads_get_equal_shares():
         # numba's prange gives each of two threads one contiguous half of the tasks
         half = (sizes.size + 1) // 2
         shares = sizes[:half].sum(), sizes[half:].sum()
-        assert min(shares) > 0.8 * max(shares), (phase, sizes.tolist())
+        assert min(shares) > 0.9 * max(shares), (phase, sizes.tolist())

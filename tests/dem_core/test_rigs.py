@@ -102,7 +102,7 @@ def test_a_process_s_first_run_reports_its_kernel_compilation_as_warm_up(tmp_pat
     # A cold numba cache, as a fresh worker has: the first run compiles every kernel.
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", WARM_UP_PROBE], env=env, check=True,
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, timeout=600)
     (first_s, second_s), (first_warm_up, second_warm_up) = json.loads(
         out.stdout.strip().splitlines()[-1])
     extra_s = first_s - second_s
