@@ -165,9 +165,9 @@ def slab_schedule(first, second, pos):
     many as the width rule allows over the particles that have edges, up to MAX_SLABS,
     and four fewer at a time while the width rule leaves fewer slabs than that or one slab
     holds more than 1.5 or fewer than 0.5 equal shares (a dense region narrower than its
-    share of slabs, next to a sparse one). An
-    edge that spans more slabs (only one with a non-finite coordinate can) goes to a
-    third phase of one task. Each task keeps the edges in their given order.
+    share of slabs, next to a sparse one). An edge that spans more slabs (only one with a
+    non-finite coordinate can) goes to a third phase of one task. Each task keeps the
+    edges in their given order.
 
     Returns (order, task_start, phase_start): the edges task by task, each task's first
     edge (in ``order``) and each phase's first task.
@@ -198,9 +198,10 @@ def slab_schedule(first, second, pos):
     if target >= 4:
         target -= target % 4
     slab, n_slabs, most, fewest = _cut(c, by_coordinate, ends, reach, target)
-    while target > 4 and (n_slabs < target or most > 1.5 * 2 * first.size / target
-                          or fewest < 0.5 * 2 * first.size / target):
+    share = 2 * first.size / target
+    while target > 4 and (n_slabs < target or most > 1.5 * share or fewest < 0.5 * share):
         target -= 4
+        share = 2 * first.size / target
         slab, n_slabs, most, fewest = _cut(c, by_coordinate, ends, reach, target)
     evens = (n_slabs + 1) // 2
     odds = n_slabs // 2
