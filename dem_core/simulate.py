@@ -25,7 +25,7 @@ from dem_core.rigs import RigSpec, mount
 from dem_core.scene import ContactLaw, Material, Scene
 from dem_core.specimen import CORE, SKIN, SpecimenSpec, specimen
 
-ENGINE_VERSION = "dem_core-1"
+ENGINE_VERSION = "dem_core-2"
 # The seed paper's densities; its particle moduli are not printed, so 100 MPa is assumed
 # (they matter only where spheres physically overlap).
 CORE_MATERIAL = Material("core", 1e8, 0.3, 984.69)

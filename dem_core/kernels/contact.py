@@ -2,14 +2,27 @@
 
 With δ the overlap, R*, E*, G*, m* the effective radius, moduli and mass:
 
-    F_n = 4/3 E* √R* δ^{3/2} + c_n v_n,   S_n = 2 E* √(R* δ),   c_n = 2√(5/6) |β| √(S_n m*)
-    F_t = −S_t ξ − c_t v_t,  |F_t| ≤ μ |F_n|, S_t = 8 G* √(R* δ),   c_t = 2√(5/6) |β| √(S_t m*)
+    F_n = F_e + c_n v_n,   F_e = 4/3 E* √R* δ^{3/2},   S_n = 2 E* √(R* δ),
+    c_n = 2√(5/6) |β| √(S_n m*),   β = ln e / √(ln² e + π²)
+    F_t = H − c_t v_t,   |F_t| ≤ μ F_e,   S_t = 8 G* √(R* δ),   c_t = 2√(5/6) |β| √(S_t m*)
 
-β = ln e / √(ln² e + π²). ξ is the tangential spring history: rotated into the current
-tangent plane every step, then advanced by v_t·dt. The total normal force may turn slightly
-attractive at the end of a damped contact, so that the restitution equals the input e (the
-convention of Chung & Ooi's test 3). Optional rolling resistance (EDEM type A) adds the torque
-−μ_r |F_n| R* ω̂_rel on particle 1.
+H is the elastic tangential force, kept from step to step: rotated into the current tangent
+plane (keeping its magnitude), scaled by a/a₀ = √(δ/δ₀) while the contact unloads (δ₀ the
+overlap a step earlier, δ − v_n δt), then advanced by −S_t v_t δt. This is the incremental
+Mindlin law with the unloading correction of Thornton, Cummins & Cleary (2013, Powder
+Technol. 233, Eq. 18b), as in Kratos' Hertz–Mindlin and LAMMPS' ``mindlin_rescale/force``.
+When the trial force exceeds the Coulomb limit it is scaled onto it, and H is set to the
+capped force.
+
+The Coulomb limit takes the elastic normal force F_e (EDEM's "μ_s F_n", F_n the Hertz
+force): the damped total turns attractive at the end of a contact (so that the restitution
+equals the input e, the convention of Chung & Ooi's test 3), and a limit on the total would
+let friction act while the spheres pull apart. With F_e the tangential impulse of a sliding
+contact is exactly μ times the normal impulse, since the dashpot's impulse over a whole
+contact vanishes (∫c_n(δ) dδ = 0), and the rigid-body results of Chung & Ooi's tests 4–6
+follow. The forces act at the contact point, mid-overlap, R − δ/2 from a sphere's centre (also
+against a wall): Chung & Ooi's test-5 spin of a soft sphere shows that lever arm. Optional
+rolling resistance (EDEM type A) adds the torque −μ_r F_e R* ω̂_rel on particle 1.
 """
 
 import math
@@ -24,15 +37,16 @@ def hertz_mindlin(delta, rstar, estar, gstar, mstar, damping, mu, nx, ny, nz,
                   vx, vy, vz, hx, hy, hz, dt):
     """Force on particle 1 of a contact with normal n (from 1 to the contact point).
 
-    ``v`` is the relative contact-point velocity v₁ − v₂, ``h`` the tangential history.
-    Returns the force components, the magnitude of the total normal force and the new
+    ``v`` is the relative contact-point velocity v₁ − v₂, ``h`` the stored elastic
+    tangential force. Returns the force components, the elastic normal force and the new
     history (scalars only: no arrays cross the call).
     """
     root = math.sqrt(rstar * delta)
     sn = 2.0 * estar * root
     st = 8.0 * gstar * root
     vn = vx * nx + vy * ny + vz * nz
-    fn = 4.0 / 3.0 * estar * root * delta + damping * math.sqrt(sn * mstar) * vn
+    elastic = 4.0 / 3.0 * estar * root * delta
+    fn = elastic + damping * math.sqrt(sn * mstar) * vn
     tx = vx - vn * nx
     ty = vy - vn * ny
     tz = vz - vn * nz
@@ -42,29 +56,29 @@ def hertz_mindlin(delta, rstar, estar, gstar, mstar, damping, mu, nx, ny, nz,
     hy -= hn * ny
     hz -= hn * nz
     new2 = hx * hx + hy * hy + hz * hz
+    scale = 1.0
     if new2 > 0.0:
         scale = math.sqrt(old2 / new2)
-        hx *= scale
-        hy *= scale
-        hz *= scale
-    hx += tx * dt
-    hy += ty * dt
-    hz += tz * dt
+    if vn < 0.0:  # unloading: the stored force follows the contact radius
+        scale *= math.sqrt(delta / (delta - vn * dt))
+    hx = hx * scale - st * tx * dt
+    hy = hy * scale - st * ty * dt
+    hz = hz * scale - st * tz * dt
     ct = damping * math.sqrt(st * mstar)
-    ftx = -st * hx - ct * tx
-    fty = -st * hy - ct * ty
-    ftz = -st * hz - ct * tz
+    ftx = hx - ct * tx
+    fty = hy - ct * ty
+    ftz = hz - ct * tz
     ft2 = ftx * ftx + fty * fty + ftz * ftz
-    limit = mu * abs(fn)
+    limit = mu * elastic
     if ft2 > limit * limit:
         scale = limit / math.sqrt(ft2)
         ftx *= scale
         fty *= scale
         ftz *= scale
-        hx = -ftx / st
-        hy = -fty / st
-        hz = -ftz / st
-    return ftx - fn * nx, fty - fn * ny, ftz - fn * nz, abs(fn), hx, hy, hz
+        hx = ftx
+        hy = fty
+        hz = ftz
+    return ftx - fn * nx, fty - fn * ny, ftz - fn * nz, elastic, hx, hy, hz
 
 
 @njit(cache=True, nogil=True, inline="always")

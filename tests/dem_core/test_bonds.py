@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from dem_core import BondParameters, Material, Scene
+from dem_core import BondParameters, ContactLaw, Material, Scene
 
 R = 0.001
 SN, ST = 1.0e10, 4.0e9
@@ -16,6 +16,8 @@ AREA = math.pi * R**2
 INERTIA = math.pi * R**4 / 4
 POLAR = math.pi * R**4 / 2
 DT = 1e-7
+
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def bonded_pair(sigma_c=SIGMA_C, tau_c=TAU_C, grip=True, moments=True, spin=(0, 0, 0)):
@@ -167,3 +169,51 @@ def test_bond_force_converges_at_second_order_in_the_time_step():
     errors = [shear_force_on_a_path(dt) for dt in (4e-6, 2e-6, 1e-6)]
     orders = [math.log2(errors[k] / errors[k + 1]) for k in range(2)]
     assert min(orders) > 1.8, (errors, orders)
+
+
+def axial_energy_decay(start_x, contact_radius_ratio, periods=20):
+    """A bonded pair along x (sphere 0 gripped), stiff bond (S_n = 1e12 N/m³), e = 0.5 for
+    the contact: the free sphere's largest kinetic energy in the last of ``periods`` axial
+    periods over that in the first, and the decay that the Hertz–Mindlin dashpot at the
+    initial overlap predicts for it."""
+    scene = Scene()
+    m = scene.add_material(Material("m", 1e8, 0.3, 1000))
+    scene.set_contact_law(m, m, ContactLaw(restitution=0.5, friction=0.5))
+    scene.add_particles([[0, 0, 0], [start_x, 0, 0]], R, m,
+                        velocities_m_s=[[0, 0, 0], [0.01, 0, 0]])
+    scene.set_bond_parameters(m, m, BondParameters(1e12, 4e11, 1e15, 1e15))
+    assert scene.form_bonds(contact_radius_ratio=contact_radius_ratio) == 1
+    scene.prescribe([0], [0, 0, 0])
+    mass = 1000 * 4 / 3 * math.pi * R**3
+    stiffness = 1e12 * AREA
+    period = 2 * math.pi * math.sqrt(mass / stiffness)
+    steps = 100
+    scene.prepare(time_step_s=period / steps)
+    peaks = []
+    for _ in range(periods):
+        energies = []
+        for _ in range(steps):
+            scene.run(1)
+            energies.append(0.5 * mass * float(np.sum(scene.velocities_m_s[1] ** 2)))
+        peaks.append(max(energies))
+    overlap = max(2 * R - start_x, 0.0)
+    estar, rstar = 1e8 / (2 * (1 - 0.3**2)), R / 2
+    beta = math.log(0.5) / math.sqrt(math.log(0.5) ** 2 + math.pi**2)
+    dashpot = 2 * math.sqrt(5 / 6) * abs(beta) * math.sqrt(
+        2 * estar * math.sqrt(rstar * overlap) * mass / 2)  # c_n = 2√(5/6)|β|√(S_n m*)
+    return peaks[-1] / peaks[0], math.exp(-dashpot / mass * (periods - 1) * period)
+
+
+def test_a_touching_bonded_pair_loses_energy_through_the_contact_dashpot():
+    """Hertz–Mindlin acts beside the bond while the spheres overlap, dashpot included, as
+    in EDEM's bonding models (the bond forces are "in addition to the base contact
+    model"): the axial vibration decays as exp(−c_n t/m)."""
+    measured, expected = axial_energy_decay(1.98 * R, 1.0)
+    assert expected < 0.5  # a decay worth measuring
+    assert measured == pytest.approx(expected, rel=0.03)
+
+
+def test_a_bonded_pair_with_a_gap_keeps_its_vibration_energy():
+    measured, expected = axial_energy_decay(2.02 * R, 1.02)
+    assert expected == 1.0
+    assert measured == pytest.approx(1.0, abs=0.01)

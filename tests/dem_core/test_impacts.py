@@ -1,8 +1,10 @@
-"""Chung & Ooi (2011) impact benchmarks 1–4 against their closed forms
+"""Chung & Ooi (2011) impact benchmarks: tests 1–4 against their closed forms
 (../shared/reference/physics/impact_benchmarks.md), each also with the particles' roles
-swapped."""
+swapped; tests 5–8 against rigid-body theory and the paper's digitised curves."""
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,6 +12,8 @@ import pytest
 from dem_core import ContactLaw, Material, Scene
 
 HERTZ_TIME = 2.9432752  # t_c = C δ_max / v
+
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def hertz(mstar, estar, rstar, v):
@@ -131,3 +135,151 @@ def test_4_oblique_impact_in_gross_sliding(angle_deg, youngs, poisson, density):
     rebound = math.degrees(math.atan(contact_point / v_out[2]))
     expected = math.degrees(math.atan((vt - 3.5 * mu * (1 + e) * vn) / (e * vn)))
     assert rebound == pytest.approx(expected, rel=0.01)
+
+
+# Tests 5–8: the paper's curves as digitised (tests/dem_core/data, with their sources).
+CHUNG = json.loads((Path(__file__).parent / "data" / "chung_ooi_2011_tests_5_8.json").read_text())
+STEPS_PER_CONTACT = 1000
+# Absolute tolerance on β (which spans −1…1) in the micro-slip regime, where the result
+# depends on the tangential law and no closed form exists.
+MICRO_SLIP_BETA = 0.05
+
+
+def hertz_contact_s(mass, estar, rstar, speed):
+    return hertz(mass, estar, rstar, speed)[2]
+
+
+def impact_on_plane(material, radius, normal_speed, tangential_speed, spin, law):
+    """Rebound of a sphere thrown onto the plane z = 0 (spin about y; the contact point
+    moves at v_x − R ω_y); returns its velocity and spin after it has left the plane."""
+    youngs, poisson, density = material
+    mass = density * 4 / 3 * math.pi * radius**3
+    delta, _, contact_s = hertz(mass, youngs / (1 - poisson**2), radius, normal_speed)
+    dt = contact_s / STEPS_PER_CONTACT
+    scene = Scene()
+    ball = scene.add_material(Material("ball", youngs, poisson, density))
+    scene.add_particles([[0, 0, radius + 0.01 * delta]], radius, ball,
+                        velocities_m_s=[[tangential_speed, 0, -normal_speed]],
+                        angular_velocities_rad_s=[[0, spin, 0]])
+    scene.add_plane([0, 0, 0], [0, 0, 1], law=law)
+    scene.prepare(time_step_s=dt)
+    scene.run(int(1.2 * STEPS_PER_CONTACT))
+    assert scene.positions_m[0, 2] > radius  # left the plane
+    return scene.velocities_m_s[0].copy(), scene.angular_velocities_rad_s[0, 1]
+
+
+def rebound_of_test_5(material, x):
+    """Test 5's outputs at x = V_t/(μ V_n): recoil (V_t′ − Rω′)/(μ V_n′), spin −Rω′/(μ V_n)."""
+    radius, vn, mu = 1e-5, 5.0, 0.3
+    v, spin = impact_on_plane(CHUNG["test_5"]["materials"][material], radius, vn, x * mu * vn,
+                              0.0, ContactLaw(1.0, mu))
+    return (v[0] - radius * spin) / (mu * v[2]), -radius * spin / (mu * vn)
+
+
+@pytest.mark.parametrize("x", [9.98792, 12.96073])
+def test_5_gross_sliding_of_steel_follows_rigid_body_theory(x):
+    recoil, _ = rebound_of_test_5("steel", x)
+    assert recoil == pytest.approx(x - 7.0, rel=0.01)  # V_ct′ = V_t − (7/2) μ (1 + e) V_n
+    reference = dict(map(tuple, CHUNG["test_5"]["recoil_curves"]["steel"]))[x]
+    assert recoil == pytest.approx(reference, rel=0.01)
+
+
+@pytest.mark.parametrize("material", ["steel", "polyethylene"])
+def test_5_spin_after_gross_sliding_matches_the_paper(material):
+    """The plateau Rω′ = (5/2) μ (1 + e) V_n of rigid-body theory, less the lever arm's
+    δ/2: Chung & Ooi's polyethylene curve lies 0.7–1.2 % below 5, its steel curve on it."""
+    for x, reference in CHUNG["test_5"]["spin_curves"][material]:
+        if x >= 9:
+            assert rebound_of_test_5(material, x)[1] == pytest.approx(reference, rel=0.005)
+    if material == "steel":
+        assert rebound_of_test_5("steel", 20.0)[1] == pytest.approx(-5.0, rel=0.005)
+    else:  # the soft sphere's lever arm R − δ/2 shows, as in the paper
+        assert rebound_of_test_5("polyethylene", 20.0)[1] > -5.0 * 0.995
+
+
+def beta_of_test_6(material, x):
+    radius, vn, mu, e = 0.1, 0.2, 0.4, 0.5
+    contact_speed = 3.5 * mu * (1 + e) * vn / x
+    v, spin = impact_on_plane(CHUNG["test_6"]["materials"][material], radius, vn, 0.0,
+                              -contact_speed / radius, ContactLaw(e, mu))
+    return -(v[0] - radius * spin) / contact_speed
+
+
+@pytest.mark.parametrize("material", ["aluminium_alloy", "nylon"])
+def test_6_gross_sliding_with_damping_follows_rigid_body_theory(material):
+    """β = x − 1 while the contact slides throughout (x < 1): the friction impulse is μ
+    times the normal impulse, also for e = 0.5 (the Coulomb limit takes the elastic
+    normal force, so no friction acts in the damped, attractive end of the contact)."""
+    for x in (0.2, 0.5, 0.8):
+        assert beta_of_test_6(material, x) == pytest.approx(x - 1.0, rel=0.01)
+
+
+@pytest.mark.parametrize("material, largest_x", [("aluminium_alloy", 25.0), ("nylon", 5.0)])
+def test_6_micro_slip_matches_the_paper(material, largest_x):
+    """The paper's curve within ±0.05 in β. Past x = 5 its nylon curve flattens at −0.12
+    while ours goes on falling like its aluminium curve (README, "The DEM engine")."""
+    for x, reference in CHUNG["test_6"]["beta_curves"][material]:
+        if 0.9 < x <= largest_x:
+            assert beta_of_test_6(material, x) == pytest.approx(reference, abs=MICRO_SLIP_BETA)
+
+
+def sphere_pair(first, second, velocities, spins, law):
+    """Two spheres (material, radius) on the x axis, touching at the origin."""
+    scene = Scene()
+    for side, (material, radius), velocity, spin in zip((-1, 1), (first, second), velocities,
+                                                        spins, strict=True):
+        index = scene.add_material(Material(f"sphere{side}", *material))
+        scene.add_particles([[side * radius * 1.00001, 0, 0]], radius, index,
+                            velocities_m_s=[velocity], angular_velocities_rad_s=[spin])
+    scene.set_contact_law(0, 1, law)
+    return scene
+
+
+def run_pair_impact(scene, contact_s):
+    scene.prepare(time_step_s=contact_s / STEPS_PER_CONTACT)
+    scene.run(int(1.2 * STEPS_PER_CONTACT))
+    gap = np.linalg.norm(scene.positions_m[1] - scene.positions_m[0])
+    assert gap > scene.radius_m.sum()  # apart again
+
+
+@pytest.mark.parametrize("swap", [False, True])
+@pytest.mark.parametrize("material", ["aluminium_alloy", "copper"])
+def test_7_opposite_spins_do_not_slip(material, swap):
+    """Contact points that move together build no tangential force: V_t′ = 0, ω′ = ω₀."""
+    youngs, poisson, density = CHUNG["test_7"]["materials"][material]
+    radius, speed, sign = 0.1, 0.2, (-1 if swap else 1)
+    mass = density * 4 / 3 * math.pi * radius**3
+    contact_s = hertz_contact_s(mass / 2, youngs / (2 * (1 - poisson**2)), radius / 2,
+                                2 * speed)
+    for spin in CHUNG["test_7"]["spins_rad_s"]:
+        scene = sphere_pair(((youngs, poisson, density), radius), ((youngs, poisson, density),
+                            radius), [[speed, 0, 0], [-speed, 0, 0]],
+                            [[0, sign * spin, 0], [0, -sign * spin, 0]], ContactLaw(0.5, 0.4))
+        run_pair_impact(scene, contact_s)
+        assert np.abs(scene.velocities_m_s[:, 2]).max() < 1e-9 * speed
+        assert scene.angular_velocities_rad_s[:, 1] == pytest.approx([sign * spin,
+                                                                      -sign * spin], rel=1e-9)
+        assert scene.velocities_m_s[:, 0] == pytest.approx([-0.5 * speed, 0.5 * speed],
+                                                           rel=0.01)
+
+
+def test_8_spinning_sphere_on_a_heavy_stiff_sphere_matches_the_paper():
+    """Case A as Kratos sets it up: the large sphere is 1000 times denser and stiffer."""
+    aluminium = CHUNG["test_6"]["materials"]["aluminium_alloy"]
+    youngs, poisson, density = aluminium
+    heavy = (1000 * youngs, poisson, 1000 * density)
+    radius, big, vn, mu, e = 0.1, 0.5, 0.2, 0.4, 0.5
+    mass = density * 4 / 3 * math.pi * radius**3
+    estar = 1 / ((1 - poisson**2) / youngs + (1 - poisson**2) / heavy[0])
+    contact_s = hertz_contact_s(mass, estar, radius * big / (radius + big), vn)
+    for x, reference in CHUNG["test_8"]["beta_curve_case_a"]:
+        contact_speed = 3.5 * mu * (1 + e) * vn / x
+        # The small sphere's contact point (at +R x̂) moves at R ω_y along −z.
+        scene = sphere_pair((aluminium, radius), (heavy, big), [[vn, 0, 0], [0, 0, 0]],
+                            [[0, contact_speed / radius, 0], [0, 0, 0]], ContactLaw(e, mu))
+        run_pair_impact(scene, contact_s)
+        v = scene.velocities_m_s[0]
+        beta = (v[2] - radius * scene.angular_velocities_rad_s[0, 1]) / contact_speed
+        if x < 0.9:
+            assert beta == pytest.approx(x - 1.0, rel=0.01)
+        assert beta == pytest.approx(reference, abs=MICRO_SLIP_BETA)
