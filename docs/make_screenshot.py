@@ -1,15 +1,26 @@
 """Screenshot of a campaign report for the README: ``python docs/make_screenshot.py REPORT.html
-OUT.png [HEIGHT_PX]`` (needs Debian's chromium and chromium-driver)."""
+OUT.png [HEIGHT_PX [CAPTION]]`` (needs Debian's chromium and chromium-driver). With CAPTION
+the page is first scrolled to the figure whose caption starts so; the PNG is saved with a
+256-colour palette."""
 
 import sys
 import tempfile
 from pathlib import Path
 
+from PIL import Image
 from selenium import webdriver
 
+SCROLL_TO = """
+const figure = [...document.querySelectorAll('figcaption')]
+    .find(c => c.textContent.trim().startsWith(arguments[0]));
+if (figure) { figure.parentElement.scrollIntoView(); window.scrollBy(0, -40); }
+return Boolean(figure);
+"""
 
-def screenshot(report: Path, out: Path, height_px: int = 2400) -> None:
-    """Render ``report`` in headless Chromium and save the top ``height_px`` pixels."""
+
+def screenshot(report: Path, out: Path, height_px: int = 2400, caption: str = "") -> None:
+    """Render ``report`` in headless Chromium and save ``height_px`` pixels of it, from the
+    top or from the figure captioned ``caption``."""
     options = webdriver.ChromeOptions()
     options.binary_location = "/usr/bin/chromium"
     with tempfile.TemporaryDirectory() as profile:
@@ -23,11 +34,15 @@ def screenshot(report: Path, out: Path, height_px: int = 2400) -> None:
             options=options)
         try:
             driver.get(report.resolve().as_uri())
+            if caption and not driver.execute_script(SCROLL_TO, caption):
+                raise SystemExit(f"no figure captioned {caption!r} in {report}")
             driver.save_screenshot(str(out))
         finally:
             driver.quit()
+    Image.open(out).convert("RGB").quantize(256).save(out, optimize=True)
 
 
 if __name__ == "__main__":
     screenshot(Path(sys.argv[1]), Path(sys.argv[2]),
-               int(sys.argv[3]) if len(sys.argv) > 3 else 2400)
+               int(sys.argv[3]) if len(sys.argv) > 3 else 2400,
+               sys.argv[4] if len(sys.argv) > 4 else "")
