@@ -30,7 +30,7 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks.service
 	$(BIN)/python -m benchmarks.cluster
 	$(BIN)/python -m benchmarks.discrepancy
-	$(BIN)/python -m service.cli bench dem
+	$(BIN)/python -m benchmarks.dem
 
 serve: $(STAMP)
 	$(BIN)/bondcal serve

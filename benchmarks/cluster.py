@@ -59,7 +59,7 @@ def measure(workers: int, folder: Path) -> dict:
     scheduler = _spawn("scheduler", "--port", str(port))
     worker = _spawn("worker", address, "--nworkers", str(workers), "--name", f"bench{workers}")
     process, base = start_server(folder, "--scheduler", address, "--simulator",
-                                 "service.dem_simulator:simulate")
+                                 "service.runner.dem_simulator:simulate")
     try:
         with httpx.Client(base_url=base, timeout=60) as http:
             study = http.post("/api/v1/studies", json={**STUDY, "name": f"bench{workers}"}

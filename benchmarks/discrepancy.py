@@ -1,7 +1,7 @@
 """The discrepancy workflow's full matrix: hidden effects × strengths × noise seeds.
 
 For each hidden effect and strength, synthetic measurements (the calibrated model of
-:mod:`service.synthetic` with the effect on, 3 % noise, 5 replicates, 8 conditions) are
+:mod:`benchmarks.synthetic` with the effect on, 3 % noise, 5 replicates, 8 conditions) are
 analysed once per noise seed; a *hit* is the workflow naming that effect, and the gap
 reduction is measured after adding it.  Null data (no hidden effect) give the rate of
 false namings.  All analyses share one memoising runner, so the model's runs are
@@ -18,10 +18,10 @@ import statistics
 import sys
 import time
 
-from service.synthetic import HIDDEN, analyse_synthetic
-from service.workflow import LocalRunner
+from benchmarks.synthetic import HIDDEN, analyse_synthetic
+from service.workflows.driver import LocalRunner
 
-SIMULATOR = "service.dem_simulator:simulate"
+SIMULATOR = "service.runner.dem_simulator:simulate"
 # A second, weaker strength of each effect (about half the first one's movement).
 WEAKER = {
     "interface": {"interface.stiffness_ratio": 0.75, "interface.strength_ratio": 0.7},

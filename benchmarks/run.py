@@ -19,7 +19,7 @@ from doe.optimize import Goal, optimize
 from doe.regression import backward_elimination, fit_model
 from doe.screening import analyze_screening
 from doe.surface import ResponseSurface
-from service.demo import SEED_DATA
+from service.cli.demo import SEED_DATA
 
 REPEATS = 15
 

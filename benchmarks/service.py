@@ -13,7 +13,7 @@ from pathlib import Path
 
 import httpx
 
-from tests.service.test_api import STUDY, start_server, wait_done
+from tests.service.api.test_api import STUDY, start_server, wait_done
 
 N_RUNS = 1000
 

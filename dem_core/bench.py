@@ -1,4 +1,4 @@
-"""``bondcal bench dem``: the engine's speed and memory, side by side with peer codes.
+"""``bondcal bench dem``: the engine's speed and memory on the peer codes' problems.
 
 Problems (the peer inputs under ``bench/`` build the same scenes; ``bench/problems.json``):
 
@@ -9,7 +9,7 @@ Problems (the peer inputs under ``bench/`` build the same scenes; ``bench/proble
 
 Each figure is the median of three timed repeats, measured in one process on 1 and 2
 threads; ``warm_start_s`` is a fresh process importing dem_core and stepping a scene with
-the JIT cache warm.
+the JIT cache warm.  ``python -m benchmarks.dem`` adds the installed peers' figures.
 """
 
 from __future__ import annotations
@@ -96,7 +96,7 @@ def warm_start_s() -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def run_bench(with_peers: bool = True) -> dict:
+def run_bench() -> dict:
     """All figures of ``bondcal bench dem`` (see the module docstring)."""
     threads = numba.config.NUMBA_NUM_THREADS
     result: dict = {"threads_available": threads}
@@ -120,21 +120,11 @@ def run_bench(with_peers: bool = True) -> dict:
                                                            min(2, threads))}
     numba.set_num_threads(threads)
     result["warm_start_s"] = warm_start_s()
-    result["peers"] = _peers() if with_peers else {}
     return result
 
 
-def _peers() -> dict:
-    """Peer figures on the same problems, measured now, where the peers are installed."""
-    try:
-        from benchmarks.peers import run_peers
-    except ImportError:
-        return {}
-    return run_peers()
-
-
 def print_bench(result: dict) -> None:
-    """Human-readable figures with ratios to the peers."""
+    """Human-readable figures of :func:`run_bench`."""
     b, g, beam = result["bonded"], result["granular"], result["beam"]
     print(f"bonded bending specimen ({b['particles']} spheres, {b['bonds']} bonds): "
           f"{b['bond_updates_per_s_1t']:.3g} bond-updates/s on 1 thread, "
@@ -147,10 +137,3 @@ def print_bench(result: dict) -> None:
           f"{g['particle_steps_per_s_2t']:.3g} on 2")
     print(f"memory: {result['memory_bytes_per_particle']:.0f} bytes per particle; "
           f"warm start {result['warm_start_s']:.2f} s")
-    for peer, problems in result.get("peers", {}).items():
-        for problem, figures in problems.items():
-            ours = (beam["bond_updates_per_s_1t"] if problem == "bonded_beam"
-                    else g["particle_steps_per_s_1t"])
-            theirs = figures.get("bond_updates_per_s") or figures.get("particle_steps_per_s")
-            if theirs:
-                print(f"{peer} {problem}: {theirs:.3g}/s; bondcal is {ours / theirs:.2f}× it")

@@ -21,8 +21,9 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
-RUN_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
-CAMPAIGN_STATES = ("running", "succeeded", "failed", "cancelled")
+FINISHED_STATES = ("succeeded", "failed", "cancelled")
+RUN_STATES = ("queued", "running", *FINISHED_STATES)
+CAMPAIGN_STATES = ("running", *FINISHED_STATES)
 
 
 class Base(DeclarativeBase):

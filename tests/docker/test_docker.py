@@ -13,7 +13,7 @@ import yaml
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
-from service.cli import build_parser
+from service.cli.main import build_parser
 from tests.conftest import ROOT
 
 DOCKER = ROOT / "docker"

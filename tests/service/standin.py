@@ -10,7 +10,7 @@ import math
 import os
 import time
 
-from service.simulation import SimulationError, SimulationOutput, SimulationRequest
+from service.runner.simulation import SimulationError, SimulationOutput, SimulationRequest
 
 DELAY_S = float(os.environ.get("BONDCAL_STANDIN_DELAY_S", "0.05"))
 

@@ -1,0 +1,108 @@
+"""Synthetic "measurements" with a hidden effect, to test the discrepancy workflow.
+
+The truth is the calibrated model with one candidate effect switched on at a chosen
+strength, simulated at every condition on the same packings as the model; each replicate
+then gets independent multiplicative Gaussian noise of coefficient of variation
+``noise_cv`` on every feature.  The workflow is given the measurements and not told the
+effect.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from service.api.schemas import DiscrepancyIn
+from service.workflows.calibration import specimen_seeds
+from service.workflows.discrepancy import (
+    FEATURES,
+    Discrepancy,
+    condition_overrides,
+    discrepancy_settings,
+)
+from service.workflows.driver import LocalRunner, run_locally, study_view
+
+
+def synthetic_measurements(runner: LocalRunner, study: dict, model_parameters: dict,
+                           conditions: list[dict], hidden: dict[str, float],
+                           packing_seeds: list[int], noise_cv: float = 0.03,
+                           replicates: int = 5, seed: int = 0) -> tuple[list[dict], dict]:
+    """(measurements, true means): one measurement per condition with ``replicates`` rows.
+
+    ``hidden`` maps dem_core effect parameters to their true values (``{}`` for none).
+    """
+    truth = {}
+    for condition in conditions:
+        view = study_view(study, {"study_overrides": condition_overrides(study, condition)})
+        keys = [runner.submit(view, {**model_parameters, **hidden}, s) for s in packing_seeds]
+        truth[condition["name"]] = keys
+    measurements, means = [], {}
+    for index, condition in enumerate(conditions):
+        outcomes = [runner.result(k) for k in truth[condition["name"]]]
+        failed = [fields["last_error"] for state, fields in outcomes if state != "succeeded"]
+        if failed:
+            raise RuntimeError(f"condition {condition['name']}: {failed[0]}")
+        mean = {f: float(np.mean([fields["responses"][f] for _, fields in outcomes]))
+                for f in FEATURES}
+        rng = np.random.default_rng([seed, index])
+        rows = [{f: mean[f] * (1.0 + noise_cv * rng.standard_normal()) for f in FEATURES}
+                for _ in range(replicates)]
+        measurements.append({**condition, "replicates": rows})
+        means[condition["name"]] = mean
+    return measurements, means
+
+
+# The scenario of the tests and of `benchmarks/discrepancy.py`, at the test fidelity.  Its
+# calibrated model has a skin nearly as stiff and strong as the core, so that the
+# skin–core interface carries load (with the seed paper's soft skin an interface effect
+# moves no measurement by more than 5 %).
+MODEL_PARAMETERS = {"core_core.normal_stiffness": 7.37e11,
+                    "skin_skin.normal_stiffness": 2e11, "skin_skin.shear_stiffness": 3e10,
+                    "skin_skin.critical_normal_stress": 6e7,
+                    "skin_skin.critical_shear_stress": 6e7}
+STUDY = {"id": 0, "name": "stiff-skin stem (synthetic measurements)",
+         "factors": [{"name": n, "low": v / 2, "high": 2 * v, "scale": "linear", "unit": ""}
+                     for n, v in MODEL_PARAMETERS.items()],
+         "specimen": {"fidelity": "test"}, "rig": {"kind": "three-point-bending"},
+         "material": {}}
+CONDITIONS = [
+    {"name": "bending", "rig": {"kind": "three-point-bending"}},
+    {"name": "compression", "rig": {"kind": "compression"}},
+    {"name": "tension", "rig": {"kind": "tension"}},
+    {"name": "tension-fast", "rig": {"kind": "tension", "loading_speed_m_s": 0.8}},
+    {"name": "shear", "rig": {"kind": "shear"}},
+    {"name": "shear-fast", "rig": {"kind": "shear", "loading_speed_m_s": 0.8}},
+    {"name": "tension-mc40", "rig": {"kind": "tension"},
+     "effects": {"moisture.content_percent": 40.0}},
+    {"name": "tension-mc60", "rig": {"kind": "tension"},
+     "effects": {"moisture.content_percent": 60.0}},
+]
+# Hidden strengths that move some measurements by 10–20 % (between the design's levels).
+HIDDEN = {
+    "interface": {"interface.stiffness_ratio": 0.5, "interface.strength_ratio": 0.4},
+    "viscous_damping": {"viscous_damping.normal_ratio": 2.5,
+                        "viscous_damping.shear_ratio": 2.5},
+    "strength_scatter": {"strength_scatter.weibull_modulus": 5.0},
+    "moisture": {"moisture.softening_per_percent": 0.015},
+    "rolling": {"rolling.friction": 1.0},
+}
+
+
+def analyse_synthetic(runner: LocalRunner, hidden: dict[str, float], noise_seed: int = 0,
+                      conditions: list[dict] = CONDITIONS, **options) -> tuple[dict, dict]:
+    """(campaign, true means): the discrepancy workflow, run locally on ``runner``, on
+    synthetic measurements of the scenario above with ``hidden`` effects (3 % noise, 5
+    replicates). ``options`` are the request's other fields (e.g. ``calibration``).
+
+    The truth is simulated on the packings the analysis itself will use (the request's
+    default seeds).
+    """
+    model = {"parameters": MODEL_PARAMETERS}
+    defaults = DiscrepancyIn(model=model, measurements=[{"name": "none", "replicates": [{}]}],
+                             **options).model_dump()
+    measurements, truth = synthetic_measurements(runner, STUDY, MODEL_PARAMETERS, conditions,
+                                                 hidden, specimen_seeds(defaults),
+                                                 noise_cv=0.03, replicates=5,
+                                                 seed=noise_seed)
+    body = DiscrepancyIn(model=model, measurements=measurements, **options).model_dump()
+    settings = discrepancy_settings(body, STUDY, MODEL_PARAMETERS)
+    return run_locally(Discrepancy(), STUDY, settings, runner), truth

@@ -1,0 +1,458 @@
+"""The FastAPI application: studies, designs, runs, analyses.
+
+Every write goes through ``storage``; the dispatcher (started with the app)
+executes queued runs on the Dask pool.  Errors are ``application/problem+json``
+bodies that name the offending field.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import csv
+import io
+import json
+import time
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
+from typing import Annotated
+
+import pandas as pd
+from fastapi import Depends, FastAPI, HTTPException, Path, Query, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, StreamingResponse
+from pydantic import ValidationError
+from sqlalchemy.exc import IntegrityError
+
+from doe.analysis import analyze_table
+from doe.coding import Factor
+from doe.dataset import numeric_table, split_columns
+from doe.errors import DataError, DoeError, Problem
+from doe.tables import parse_csv_text
+from service.api.designs import build_design
+from service.api.schemas import (
+    AnalysisIn,
+    CampaignIn,
+    DesignIn,
+    DiscrepancyIn,
+    ResultIn,
+    StudyIn,
+    ValidationIn,
+)
+from service.reports.render import campaign_report, csv_table, html_report
+from service.workflows.calibration import Calibration, campaign_settings, campaign_status
+from service.workflows.discrepancy import Discrepancy, discrepancy_settings
+from service.workflows.driver import WorkflowDriver
+from storage import campaigns, studies
+from storage.database import Database
+from storage.migrate import upgrade
+from storage.queue import RunQueue
+from storage.studies import FactorSpec
+
+PROBLEM = "application/problem+json"
+Id = Annotated[int, Path(ge=1, le=2**63 - 1, description="a positive 64-bit id")]
+DESIGN_ANALYSIS = {"plackett-burman": "plackett-burman", "box-behnken": "box-behnken",
+                   "steepest-ascent": "steepest-ascent", "user": "auto"}
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How the service runs; ``bondcal serve`` fills it from flags and environment."""
+
+    database_url: str
+    simulator: str
+    workers: int | None = None
+    scheduler: str | None = None
+    api_token: str | None = None
+    max_body_bytes: int = 16 * 1024 * 1024
+    lease_s: float = 30.0
+
+
+def problem(status: int, title: str, detail: str, errors: list[dict] | None = None
+            ) -> JSONResponse:
+    """An RFC 9457 problem response."""
+    body = {"type": "about:blank", "title": title, "status": status, "detail": detail}
+    if errors:
+        body["errors"] = errors
+    return JSONResponse(body, status_code=status, media_type=PROBLEM)
+
+
+class _BodyTooLarge(Exception):
+    """Raised into the application when the request body passes the limit."""
+
+
+class BodyLimit:
+    """ASGI middleware: a request body over ``max_bytes`` gets a 413 problem response.
+
+    A declared Content-Length over the limit is refused before the application
+    runs; otherwise the bytes read through ``receive`` are counted (chunked
+    uploads have no Content-Length), and once they pass the limit the
+    application's own reply is dropped and the same 413 is sent instead.
+    """
+
+    def __init__(self, app, max_bytes: int) -> None:
+        self.app = app
+        self.max_bytes = max_bytes
+
+    def too_large(self) -> JSONResponse:
+        """The 413 problem response."""
+        return problem(413, "Content Too Large", f"the body exceeds {self.max_bytes} bytes")
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        length = dict(scope["headers"]).get(b"content-length", b"")
+        if length.isdigit() and int(length) > self.max_bytes:
+            return await self.too_large()(scope, receive, send)
+        total = 0
+        exceeded = started = False
+
+        async def counted_receive():
+            nonlocal total, exceeded
+            message = await receive()
+            if message["type"] == "http.request":
+                total += len(message.get("body", b""))
+                if total > self.max_bytes:
+                    exceeded = True
+                    raise _BodyTooLarge
+            return message
+
+        async def guarded_send(message) -> None:
+            nonlocal started
+            if exceeded and not started:
+                return
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, counted_receive, guarded_send)
+        except _BodyTooLarge:
+            if started:
+                raise
+        if exceeded and not started:
+            await self.too_large()(scope, receive, send)
+
+
+def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
+    """The application; ``start_workers=False`` serves the API without executing runs."""
+    database = Database(settings.database_url)
+    upgrade(database)
+    queue = RunQueue(database, lease_s=settings.lease_s)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        client = dispatcher = driver = None
+        if start_workers:
+            from service.runner.dispatcher import Dispatcher
+            from service.runner.executor import local_client, remote_client
+
+            client = (remote_client(settings.scheduler) if settings.scheduler
+                      else local_client(settings.workers))
+            dispatcher = Dispatcher(queue, client, settings.simulator,
+                                    study_of=lambda d: studies.study_of_design(database, d))
+            dispatcher.start()
+            workflows = {"calibration": Calibration(sum(client.nthreads().values())),
+                         "discrepancy": Discrepancy()}
+            driver = WorkflowDriver(database, queue, workflows)
+            driver.start()
+        app.state.ready = True
+        yield
+        if driver is not None:
+            driver.stop()
+        if dispatcher is not None:
+            dispatcher.stop()
+        if client is not None:
+            cluster = getattr(client, "cluster", None)
+            client.close()
+            if cluster is not None and not settings.scheduler:
+                cluster.close()
+        database.dispose()
+
+    def authorised(request: Request) -> None:
+        if settings.api_token and request.headers.get("authorization") != \
+                f"Bearer {settings.api_token}":
+            raise HTTPException(401, "a valid bearer token is required")
+
+    app = FastAPI(title="bondcal", version="0.1.0", lifespan=lifespan)
+    app.state.ready = False
+    api = "/api/v1"
+    guard = [Depends(authorised)]
+
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid(_request, error: RequestValidationError):
+        errors = [{"field": ".".join(str(p) for p in e["loc"][1:]) or str(e["loc"][0]),
+                   "message": e["msg"]} for e in error.errors()]
+        detail = "; ".join(f"{e['field']}: {e['message']}" for e in errors)
+        return problem(422, "Unprocessable Content", detail, errors)
+
+    @app.exception_handler(DataError)
+    async def bad_data(_request, error: DataError):
+        errors = [{"field": p.column, "run": p.run, "message": p.message}
+                  for p in error.problems]
+        return problem(422, "Unprocessable Content", str(error), errors)
+
+    @app.exception_handler(DoeError)
+    async def bad_design(_request, error: DoeError):
+        return problem(422, "Unprocessable Content", str(error))
+
+    @app.exception_handler(HTTPException)
+    async def http_error(_request, error: HTTPException):
+        return problem(error.status_code, str(error.detail).split(";")[0], str(error.detail))
+
+    def found(item, what: str, ident: int):
+        if item is None:
+            raise HTTPException(404, f"{what} {ident} does not exist")
+        return item
+
+    @app.get("/health")
+    def health():
+        if not app.state.ready:
+            raise HTTPException(503, "starting")
+        return {"status": "ok"}
+
+    @app.post(f"{api}/studies", status_code=201, dependencies=guard)
+    def create_study(body: StudyIn):
+        try:
+            study_id = studies.create_study(
+                database, body.name, [FactorSpec(f.name, f.low, f.high, f.scale, f.unit)
+                                      for f in body.factors],
+                body.material, body.specimen, body.rig, body.measured)
+        except IntegrityError:
+            raise HTTPException(409, f"a study named {body.name!r} exists already") from None
+        return studies.get_study(database, study_id)
+
+    @app.get(f"{api}/studies", dependencies=guard)
+    def list_studies(limit: int = Query(50, ge=1, le=500),
+                     offset: int = Query(0, ge=0, le=2**62)):
+        items, total = studies.list_studies(database, limit, offset)
+        return {"items": items, "total": total, "limit": limit, "offset": offset}
+
+    @app.get(f"{api}/studies/{{study_id}}", dependencies=guard)
+    def get_study(study_id: Id):
+        return found(studies.get_study(database, study_id), "study", study_id)
+
+    @app.post(f"{api}/studies/{{study_id}}/designs", status_code=201, dependencies=guard)
+    def create_design(study_id: Id, body: DesignIn):
+        study = found(studies.get_study(database, study_id), "study", study_id)
+        design_id = studies.create_design(database, study_id,
+                                          build_design(body, study["factors"]))
+        return studies.get_design(database, design_id)
+
+    @app.get(f"{api}/studies/{{study_id}}/designs", dependencies=guard)
+    def list_designs(study_id: Id):
+        found(studies.get_study(database, study_id), "study", study_id)
+        return {"items": [studies.get_design(database, d)
+                          for d in studies.design_ids(database, study_id)]}
+
+    @app.get(f"{api}/designs/{{design_id}}", dependencies=guard)
+    def get_design(design_id: Id):
+        return found(studies.get_design(database, design_id), "design", design_id)
+
+    @app.get(f"{api}/designs/{{design_id}}/events", dependencies=guard)
+    async def design_events(design_id: Id, request: Request,
+                            interval_s: float = Query(0.5, ge=0.05, le=30),
+                            max_s: float = Query(600.0, gt=0, le=3600)):
+        """Server-sent status events until the design finishes (or ``max_s`` passes)."""
+        found(studies.get_design(database, design_id), "design", design_id)
+
+        async def stream():
+            deadline = time.monotonic() + max_s
+            while True:
+                design = await asyncio.to_thread(_status_with_progress, design_id)
+                yield f"event: status\ndata: {json.dumps(design)}\n\n"
+                if design["finished_fraction"] >= 1.0 or time.monotonic() > deadline \
+                        or await request.is_disconnected():
+                    return
+                await asyncio.sleep(interval_s)
+
+        return StreamingResponse(stream(), media_type="text/event-stream")
+
+    def _status_with_progress(design_id: int) -> dict:
+        design = studies.get_design(database, design_id)
+        runs = studies.design_runs(database, design_id)
+        finished = ("succeeded", "failed", "cancelled")
+        design["progress"] = sum(1.0 if r["state"] in finished else r["progress"]
+                                 for r in runs) / max(1, len(runs))
+        return design
+
+    @app.get(f"{api}/designs/{{design_id}}/runs", dependencies=guard)
+    def design_runs(design_id: Id, format: str = Query("json", pattern="^(json|csv)$")):
+        found(studies.get_design(database, design_id), "design", design_id)
+        runs = studies.design_runs(database, design_id)
+        if format == "json":
+            return {"items": runs}
+        buffer = io.StringIO()
+        factors = list(runs[0]["actual"]) if runs else []
+        writer = csv.writer(buffer)
+        writer.writerow(["run_id", "run_order", "std_order", "seed", *factors, "state"])
+        for r in runs:
+            writer.writerow([r["id"], r["run_order"], r["std_order"], r["seed"],
+                             *[repr(r["actual"][f]) for f in factors], r["state"]])
+        return PlainTextResponse(buffer.getvalue(), media_type="text/csv")
+
+    @app.post(f"{api}/designs/{{design_id}}/cancel", dependencies=guard)
+    def cancel_design(design_id: Id):
+        found(studies.get_design(database, design_id), "design", design_id)
+        return {"counts": queue.cancel_design(design_id)}
+
+    @app.get(f"{api}/runs/{{run_id}}", dependencies=guard)
+    def get_run(run_id: Id):
+        return found(studies.get_run(database, run_id), "run", run_id)
+
+    @app.post(f"{api}/runs/{{run_id}}/result", dependencies=guard)
+    def post_result(run_id: Id, body: ResultIn):
+        run = found(studies.get_run(database, run_id), "run", run_id)
+        if not run["external"] or run["state"] != "queued":
+            raise HTTPException(409, f"run {run_id} is {run['state']}"
+                                     + ("" if run["external"] else " and not external")
+                                     + "; it takes no posted result")
+        queue.record_external(run_id, body.responses, body.curve, body.engine_version)
+        return studies.get_run(database, run_id)
+
+    @app.post(f"{api}/designs/{{design_id}}/results", dependencies=guard)
+    async def upload_results(design_id: Id, request: Request):
+        """Results of an external design as CSV: ``run_id`` plus one column per response."""
+        text = (await request.body()).decode("utf-8-sig", errors="replace")
+        return await asyncio.to_thread(_store_uploaded_results, design_id, text)
+
+    def _store_uploaded_results(design_id: int, text: str) -> dict:
+        found(studies.get_design(database, design_id), "design", design_id)
+        raw = parse_csv_text(text, "the results CSV")
+        if "run_id" not in raw.columns:
+            raise DataError([Problem(None, "run_id", "a CSV with a header row holding "
+                                                     "run_id and response columns is needed")])
+        responses = [c for c in raw.columns if c != "run_id"]
+        if not responses:
+            raise DataError([Problem(None, None, "no response columns besides run_id")])
+        table = numeric_table(raw, ["run_id", *responses])
+        own = {r["id"] for r in studies.design_runs(database, design_id)}
+        strangers = [Problem(i, "run_id", f"run {int(v)} is not a run of design {design_id}")
+                     for i, v in enumerate(table["run_id"], start=1) if int(v) not in own]
+        if strangers:
+            raise DataError(strangers)
+        refused = queue.record_external_many(
+            [(int(row["run_id"]), {c: float(row[c]) for c in responses}, None)
+             for _, row in table.iterrows()])
+        if refused:
+            raise HTTPException(409, f"runs {refused} are not queued external runs; "
+                                     "no result was stored")
+        return studies.get_design(database, design_id)
+
+    @app.post(f"{api}/runs/{{run_id}}/cancel", dependencies=guard)
+    def cancel_run(run_id: Id):
+        found(studies.get_run(database, run_id), "run", run_id)
+        queue.cancel_run(run_id)
+        return studies.get_run(database, run_id)
+
+    @app.post(f"{api}/runs/{{run_id}}/retry", dependencies=guard)
+    def retry_run(run_id: Id):
+        run = found(studies.get_run(database, run_id), "run", run_id)
+        if not queue.retry(run_id):
+            raise HTTPException(409, f"run {run_id} is {run['state']}; only failed or "
+                                     "cancelled runs can be retried")
+        return studies.get_run(database, run_id)
+
+    @app.post(f"{api}/analyses", dependencies=guard)
+    def stateless_analysis(body: AnalysisIn):
+        raw = pd.DataFrame(body.rows, dtype=object)
+        factors = split_columns(list(raw.columns), body.response, body.factors)
+        table = numeric_table(raw, [*factors, body.response])
+        levels = ([Factor(f.name, f.low, f.high, scale=f.scale) for f in body.levels]
+                  if body.levels else None)
+        return analyze_table(table, body.response, factors, body.design, body.model, levels,
+                             target=body.target, alpha=body.alpha)
+
+    @app.post(f"{api}/designs/{{design_id}}/analysis", dependencies=guard)
+    def analyse_design(design_id: Id, response: str = Query(...),
+                       model: str | None = Query(None), target: float | None = Query(None)):
+        design = found(studies.get_design(database, design_id), "design", design_id)
+        runs = [r for r in studies.design_runs(database, design_id) if r["responses"]]
+        if not runs or any(response not in r["responses"] for r in runs):
+            raise HTTPException(409, f"design {design_id} has no results for {response!r} yet")
+        kind = DESIGN_ANALYSIS[design["kind"]]
+        values = "actual" if kind == "steepest-ascent" else "coded"
+        table = pd.DataFrame([{**{f: r[values][f] for f in design["factors"]},
+                               response: r["responses"][response]} for r in runs])
+        output = analyze_table(table, response, design["factors"], kind, model,
+                               target=target)
+        analysis_id = studies.store_analysis(
+            database, design_id, kind, {"response": response, "model": model,
+                                        "target": target, "runs": [r["id"] for r in runs]},
+            output)
+        return {"id": analysis_id, **output}
+
+    @app.post(f"{api}/studies/{{study_id}}/campaigns", status_code=201, dependencies=guard)
+    def create_campaign(study_id: Id, body: CampaignIn):
+        """Start a calibration campaign; the service advances it stage by stage."""
+        study = found(studies.get_study(database, study_id), "study", study_id)
+        if body.validation is None:
+            try:
+                body.validation = [ValidationIn.model_validate(v) for v in
+                                   (study["measured"] or {}).get("validation", [])]
+            except ValidationError as err:
+                raise HTTPException(422, f"study {study_id} measured.validation: "
+                                         f"{err.errors()[0]['msg']}") from None
+        settings = campaign_settings(body.model_dump(), study)
+        campaign_id = campaigns.create_campaign(database, study_id, settings, "timing")
+        return campaign_status(database, campaigns.get_campaign(database, campaign_id))
+
+    @app.post(f"{api}/studies/{{study_id}}/discrepancies", status_code=201,
+              dependencies=guard)
+    def create_discrepancy(study_id: Id, body: DiscrepancyIn):
+        """Start a discrepancy analysis of a calibrated model against more measurements."""
+        study = found(studies.get_study(database, study_id), "study", study_id)
+        parameters = dict(body.model.parameters)
+        if body.model.campaign_id is not None:
+            source = found(campaigns.get_campaign(database, body.model.campaign_id),
+                           "campaign", body.model.campaign_id)
+            optimum = source["outputs"].get("optimum")
+            if source["study_id"] != study_id or optimum is None:
+                raise HTTPException(422, f"model.campaign_id: campaign "
+                                         f"{body.model.campaign_id} has no calibrated "
+                                         f"optimum of study {study_id}")
+            parameters = {**optimum["parameters"], **parameters}
+        settings = discrepancy_settings(body.model_dump(), study, parameters)
+        campaign_id = campaigns.create_campaign(database, study_id, settings, "signatures")
+        return campaign_status(database, campaigns.get_campaign(database, campaign_id))
+
+    @app.get(f"{api}/campaigns", dependencies=guard)
+    def list_campaigns(study_id: int | None = Query(None, ge=1, le=2**63 - 1)):
+        return {"items": [campaign_status(database, c)
+                          for c in campaigns.list_campaigns(database, study_id)]}
+
+    @app.get(f"{api}/campaigns/{{campaign_id}}", dependencies=guard)
+    def get_campaign(campaign_id: Id):
+        campaign = found(campaigns.get_campaign(database, campaign_id), "campaign",
+                         campaign_id)
+        return campaign_status(database, campaign)
+
+    @app.post(f"{api}/campaigns/{{campaign_id}}/cancel", dependencies=guard)
+    def cancel_campaign(campaign_id: Id):
+        campaign = found(campaigns.get_campaign(database, campaign_id), "campaign",
+                         campaign_id)
+        while campaign["state"] == "running":
+            if campaigns.advance(database, campaign_id, campaign["version"],
+                                 state="cancelled") is not None:
+                for ids in campaign["designs"].values():
+                    for design_id in ids:
+                        queue.cancel_design(design_id)
+                break
+            campaign = campaigns.get_campaign(database, campaign_id)
+        return campaign_status(database, campaigns.get_campaign(database, campaign_id))
+
+    @app.get(f"{api}/campaigns/{{campaign_id}}/report", dependencies=guard)
+    def report(campaign_id: Id, format: str = Query("json", pattern="^(json|html|csv)$"),
+               table: str | None = Query(None, max_length=100)):
+        """The campaign report: JSON, self-contained HTML, or one of its tables as CSV."""
+        found(campaigns.get_campaign(database, campaign_id), "campaign", campaign_id)
+        content = campaign_report(database, campaign_id)
+        if format == "json":
+            return content
+        if format == "html":
+            return HTMLResponse(html_report(content))
+        if table not in content["tables"]:
+            raise HTTPException(422, f"table: give one of {sorted(content['tables'])}")
+        return PlainTextResponse(csv_table(content["tables"][table]), media_type="text/csv")
+
+    return app

@@ -1,0 +1,65 @@
+"""``bondcal serve``: the REST API with the dispatcher and its worker pool."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from service.cli.options import EXIT_BAD_INPUT
+
+DEFAULT_SIMULATOR = "service.runner.dem_simulator:simulate"
+
+
+def cmd_serve(args) -> int:
+    """``bondcal serve``: the REST API with the dispatcher and its worker pool."""
+    import uvicorn
+
+    from service.api.app import Settings, create_app
+    from storage.database import default_url
+
+    settings = Settings(
+        database_url=args.database or os.environ.get("BONDCAL_DATABASE_URL") or default_url(),
+        simulator=args.simulator or os.environ.get("BONDCAL_SIMULATOR", DEFAULT_SIMULATOR),
+        workers=args.workers or _int_env("BONDCAL_WORKERS"),
+        scheduler=args.scheduler or os.environ.get("BONDCAL_SCHEDULER") or None,
+        api_token=os.environ.get("BONDCAL_API_TOKEN") or None,
+        lease_s=float(os.environ.get("BONDCAL_LEASE_S", "30")))
+    from service.runner.executor import is_loopback
+
+    if not is_loopback(args.host) and not settings.api_token:
+        print(f"error: serving on {args.host} (beyond loopback) needs BONDCAL_API_TOKEN",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if settings.scheduler:
+        from service.runner.executor import InsecureSchedulerError, security_for
+
+        try:
+            security_for(settings.scheduler)
+        except InsecureSchedulerError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level="warning")
+    return 0
+
+
+def _int_env(name: str) -> int | None:
+    value = os.environ.get(name)
+    return int(value) if value else None
+
+
+def add_commands(sub) -> None:
+    """Register ``serve`` on the ``bondcal`` parser."""
+    serve = sub.add_parser("serve", help="run the REST API and the worker pool")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--database", help="SQLAlchemy URL (env BONDCAL_DATABASE_URL; "
+                                          "default: ./bondcal.sqlite3)")
+    serve.add_argument("--workers", type=int, help="local worker processes (env "
+                                                   "BONDCAL_WORKERS; default: one per core)")
+    serve.add_argument("--scheduler", help="an existing Dask scheduler: tls://HOST:PORT, or "
+                                           "tcp://127.0.0.1:PORT on loopback (env "
+                                           "BONDCAL_SCHEDULER)")
+    serve.add_argument("--simulator", help="module:function of the simulator (env "
+                                           f"BONDCAL_SIMULATOR; default {DEFAULT_SIMULATOR})")
+    serve.set_defaults(handler=cmd_serve)
+

@@ -1,0 +1,1 @@
+"""Reports of campaigns: their content, figures and HTML (``render``, ``templates/``)."""

@@ -1,0 +1,90 @@
+"""The default simulator: a service run executed by dem_core.
+
+A study describes the simulation in plain JSON, all SI:
+
+* ``specimen``: ``fidelity`` (test | fast | paper, default test) and any
+  :class:`dem_core.specimen.SpecimenSpec` field (``diameter_m``, ``length_m``, ...);
+* ``rig``: ``kind`` (three-point-bending | tension | compression | shear) and any
+  :class:`dem_core.rigs.RigSpec` field (``span_m``, ``loading_speed_m_s``, ...);
+* ``material``: ``parameters`` (bond parameters held fixed, ``{"skin_skin.shear_stiffness":
+  5.2e8}``), ``effects`` (``{"moisture.content_percent": 60}``) and any scalar
+  :class:`dem_core.simulate.RunSpec` field (``local_damping``, ``contact_radius_ratio``, ...).
+
+Each factor of the study is a bond parameter or an effect parameter, named as in
+``bondcal simulate`` (``core_core.normal_stiffness``) or with an underscore in place of the
+dot (``core_core_normal_stiffness``, the seed paper's Table 1 names). The run's seed picks
+the specimen packing. The run's responses are ``peak_force_n``, ``displacement_at_peak_m``,
+``initial_stiffness_n_per_m`` and ``work_to_failure_j``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from dem_core import DemError, InvalidSpecError
+from dem_core.model import BOND_FIELDS, PAIRS, Effects
+from dem_core.rigs import RigSpec
+from dem_core.simulate import ENGINE_VERSION, RunSpec, run_simulation, spec_for
+from dem_core.specimen import SpecimenSpec
+from service.runner.simulation import SimulationError, SimulationOutput, SimulationRequest
+
+EFFECT_NAMES = {f"{effect}.{parameter}"
+                for effect, parameters in dataclasses.asdict(Effects()).items()
+                for parameter in parameters}
+PARAMETER_NAMES = {f"{pair}.{quantity}" for pair in PAIRS for quantity in BOND_FIELDS}
+
+
+def dem_name(factor: str) -> str:
+    """The dem_core name of a factor: ``core_core_normal_stiffness`` or
+    ``core_core.normal_stiffness`` → ``core_core.normal_stiffness``."""
+    if factor in PARAMETER_NAMES or factor in EFFECT_NAMES:
+        return factor
+    for name in PARAMETER_NAMES | EFFECT_NAMES:
+        if name.replace(".", "_") == factor:
+            return name
+    raise InvalidSpecError(f"factor {factor}", "is neither a bond parameter "
+                           "(e.g. core_core.normal_stiffness) nor an effect parameter")
+
+
+def _fields(cls, values: dict, where: str) -> dict:
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise InvalidSpecError(f"{where}.{unknown[0]}", f"unknown; known: {sorted(known)}")
+    return values
+
+
+def run_spec(request: SimulationRequest) -> RunSpec:
+    """The dem_core run specification of a service run."""
+    study = request.study or {}
+    specimen = dict(study.get("specimen") or {})
+    rig = dict(study.get("rig") or {})
+    material = dict(study.get("material") or {})
+    parameters = dict(material.pop("parameters", {}) or {})
+    effects = dict(material.pop("effects", {}) or {})
+    for factor, value in request.actual.items():
+        name = dem_name(factor)
+        (effects if name in EFFECT_NAMES else parameters)[name] = float(value)
+    fidelity = specimen.pop("fidelity", "test")
+    base = spec_for(rig.get("kind", "three-point-bending"), fidelity, seed=request.seed,
+                    parameters=parameters, effects=effects, threads=1)
+    overrides = _fields(RunSpec, material, "material")
+    return dataclasses.replace(
+        base,
+        specimen=dataclasses.replace(base.specimen, **_fields(SpecimenSpec, specimen,
+                                                              "specimen"),
+                                     seed=request.seed),
+        rig=dataclasses.replace(base.rig, **_fields(RigSpec, rig, "rig")),
+        **overrides)
+
+
+def simulate(request: SimulationRequest, progress) -> SimulationOutput:
+    """Run ``request`` on dem_core; bad input and blow-ups fail the run (not retried)."""
+    try:
+        result = run_simulation(run_spec(request), progress)
+    except DemError as err:
+        raise SimulationError(str(err)) from err
+    curve = {"displacement_m": result.curve["displacement_m"],
+             "force_n": result.curve["force_n"], "diagnostics": result.diagnostics}
+    return SimulationOutput(result.responses, engine_version=ENGINE_VERSION, curve=curve,
+                            bond_breaks=result.bonds_broken)

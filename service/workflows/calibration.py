@@ -1,0 +1,510 @@
+"""Calibration campaigns: the seed paper's workflow as a resumable state machine.
+
+Stages, each a set of designs queued like any other and analysed by doe/:
+
+1. ``timing``: one run at the centre; its wall time gives the campaign's expected
+   wall time before the real work starts;
+2. ``screening``: a Plackett–Burman design over every candidate factor (dummy
+   columns pooled into error); the factors significant by the chosen rule (at most
+   ``max_factors``, largest |t| first) go on;
+3. ``ascent``: the seed paper's equal-step path (Table 6), or the first-order
+   model's gradient path, over the significant factors, toward the target (up if the
+   target lies above the screening mean);
+   it stops where the relative error of Eq. (5) turns upward, and is extended
+   beyond the screening range while the best step is its last one;
+4. ``box-behnken``: the best step is the centre and its neighbours the ±1 levels;
+   second-order fit with Type III ANOVA, then desirability optimisation to the
+   target (the most robust solution first);
+5. ``verification``: the optimum re-run on the calibration's packings and on new
+   ones, and each validation test the study measured, with relative errors.
+
+Every design point is run once per calibration packing (the same ``specimens``
+packings at every point, common random numbers); the response of a point is the
+mean over them.  A simulation is deterministic for a given packing, so a replicated
+centre point would only repeat the same number: the Box–Behnken design has one centre
+point and its ANOVA no pure-error lack-of-fit test (a design queued on its own, with its
+own packing per run, has both).
+
+The state lives in the database (``storage.campaigns``); the driver only reads it
+and applies guarded steps, so a restarted service continues where it stopped and
+two service processes never create a stage twice.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import defaultdict
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from doe.analysis import analyze_table, jsonable, optimize_table, records
+from doe.coding import Factor
+from doe.designs import box_behnken, plackett_burman
+from doe.errors import DoeError
+from doe.steepest import best_step, relative_error_percent
+from service.workflows.design_factory import make_runs, study_factor
+from service.workflows.driver import StageOutcome
+from storage import studies
+from storage.database import Database
+from storage.models import FINISHED_STATES
+from storage.studies import DesignSpec
+
+log = logging.getLogger(__name__)
+STAGES = ("timing", "screening", "ascent", "box-behnken", "verification")
+CENTER_POINTS = 1
+
+
+class CampaignError(DoeError):
+    """The campaign cannot go on (a stage's result leaves no sensible next step)."""
+
+
+def specimen_seeds(settings: dict) -> list[int]:
+    """The calibration packings' seeds, drawn from the campaign seed."""
+    return [int(s) for s in np.random.SeedSequence(settings["seed"]).generate_state(
+        settings["specimens"])]
+
+
+def new_specimen_seeds(settings: dict, count: int) -> list[int]:
+    """Seeds of packings that the calibration never saw (a separate seed stream)."""
+    child = np.random.SeedSequence(settings["seed"]).spawn(1)[0]
+    return [int(s) for s in child.generate_state(count)] if count else []
+
+
+def campaign_settings(body: dict, study: dict) -> dict:
+    """Validated, complete settings of a new campaign on ``study`` (JSON-ready).
+
+    Raises CampaignError naming the field when the study cannot support them.
+    """
+    names = [f["name"] for f in study["factors"]]
+    factors = body.get("factors") or names
+    unknown = [n for n in [*factors, *body["ascent"]["hold"]] if n not in names]
+    if unknown:
+        raise CampaignError(f"factors: {', '.join(unknown)} are not factors of study "
+                            f"{study['id']}")
+    target = body.get("target")
+    if target is None:
+        target = (study.get("measured") or {}).get(body["response"])
+    if not isinstance(target, int | float) or target == 0:
+        raise CampaignError(f"target: give a non-zero target, or a measured value for "
+                            f"{body['response']!r} in the study")
+    validation = body.get("validation") or []
+    if len(factors) < 2:
+        raise CampaignError("factors: a screening needs at least 2 factors")
+    return jsonable({**body, "factors": list(factors), "target": float(target),
+                     "validation": validation})
+
+
+def _held(study: dict, settings: dict, moving: list[str]) -> dict[str, float]:
+    hold = settings["ascent"]["hold"]
+    return {f["name"]: float(hold.get(f["name"], study_factor(f).midpoint))
+            for f in study["factors"] if f["name"] not in moving}
+
+
+def _levels(study: dict) -> dict[str, Factor]:
+    return {f["name"]: study_factor(f) for f in study["factors"]}
+
+
+def _design(kind: str, chosen: list[Factor], coded, held: dict, settings: dict,
+            parameters: dict, seeds: list[int] | None = None) -> DesignSpec:
+    seeds = specimen_seeds(settings) if seeds is None else seeds
+    runs = make_runs(chosen, coded, held, settings["seed"], True, seeds)
+    return DesignSpec(kind, [f.name for f in chosen], np.asarray(coded, float).tolist(), runs,
+                      {**parameters, "held": held, "specimen_seeds": seeds,
+                       "campaign": True}, max_attempts=settings["max_attempts"])
+
+
+def point_means(runs: list[dict], response: str) -> pd.DataFrame:
+    """Mean response per design point (runs sharing their coded values), in first-run order.
+
+    Columns: the coded factors, their actual values (``<name>_actual``), the response,
+    its standard deviation over the packings and the number of runs.
+    """
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for run in sorted(runs, key=lambda r: r["std_order"]):
+        groups[tuple(sorted(run["coded"].items()))].append(run)
+    rows = []
+    for key, members in groups.items():
+        values = np.array([m["responses"][response] for m in members], float)
+        row = dict(key)
+        row |= {f"{k}_actual": members[0]["actual"][k] for k, _ in key}
+        row |= {response: float(values.mean()),
+                f"{response}_sd": float(values.std(ddof=1)) if len(values) > 1 else None,
+                "n_runs": len(values)}
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def expected_runs(settings: dict, screening_runs: int) -> int:
+    """Runs the campaign will queue after the timing run (without path extensions)."""
+    k = settings["specimens"]
+    factors = min(settings["screening"]["max_factors"], len(settings["factors"]))
+    bbd = len(box_behnken(max(3, factors), CENTER_POINTS).matrix())
+    verification = k + settings["verification"]["extra_specimens"]
+    return (k * (screening_runs + settings["ascent"]["n_steps"] + bbd) + verification
+            + k * len(settings["validation"]))
+
+
+# ---- stages: each has the designs that start it and the analysis that finishes it ----
+
+def start_timing(study: dict, settings: dict) -> list[DesignSpec]:
+    """One run at the centre of every factor, on the first calibration packing."""
+    levels = _levels(study)
+    chosen = [levels[n] for n in settings["factors"]]
+    return [_design("user", chosen, np.zeros((1, len(chosen))),
+                    _held(study, settings, settings["factors"]), settings,
+                    {"role": "timing"}, seeds=specimen_seeds(settings)[:1])]
+
+
+def finish_timing(study: dict, settings: dict, runs: list[dict], campaign: dict,
+                  parallel_runs: int) -> StageOutcome:
+    """The expected wall time: the timing run's time × runs to come ÷ parallel runs, plus one
+    more warm-up when other workers (each with its own kernel cache) will pay theirs, side
+    by side, on their first runs."""
+    run = runs[0]
+    warmup_s = float((run["curve"].get("diagnostics") or {}).get("warmup_s") or 0.0)
+    run_s = float(run["finished_unix_s"] - run["started_unix_s"]) - warmup_s
+    design = plackett_burman(settings["factors"], settings["screening"]["n_runs"])
+    count = expected_runs(settings, design.n_runs)
+    others_warm_up_s = warmup_s if parallel_runs > 1 else 0.0
+    expected = (run_s * count / max(1, parallel_runs) + others_warm_up_s
+                + (time.time() - campaign["created_unix_s"]))
+    return StageOutcome({"timing": {"run_wall_s": run_s, "warmup_s": warmup_s,
+                                    "runs_expected": count, "parallel_runs": parallel_runs,
+                                    "expected_wall_s": expected,
+                                    "note": "from one run at the centre, less its one-off "
+                                            "kernel warm-up (added once for the other "
+                                            "workers); path extensions add to it"}},
+                        "screening", expected_wall_s=expected)
+
+
+def start_screening(study: dict, settings: dict) -> list[DesignSpec]:
+    """The Plackett–Burman design over the campaign's factors (study ranges)."""
+    levels = _levels(study)
+    design = plackett_burman(settings["factors"], settings["screening"]["n_runs"])
+    chosen = [levels[n] for n in settings["factors"]]
+    return [_design("plackett-burman", chosen, design.matrix(),
+                    _held(study, settings, settings["factors"]), settings,
+                    {"n_runs": design.n_runs, "dummies": list(design.dummies)})]
+
+
+def finish_screening(study: dict, settings: dict, runs: list[dict], campaign: dict
+                     ) -> StageOutcome:
+    """Effects, ANOVA and the significant factors; the direction toward the target."""
+    response, names = settings["response"], settings["factors"]
+    design = plackett_burman(names, settings["screening"]["n_runs"])
+    means = point_means(runs, response)
+    coded = design.coded.reset_index(drop=True)
+    by_point = {tuple(round(float(coded.loc[i, n]), 9) for n in names): i
+                for i in range(len(coded))}
+    table = coded.copy()
+    table[response] = np.nan
+    for _, row in means.iterrows():
+        table.loc[by_point[tuple(round(float(row[n]), 9) for n in names)], response] = \
+            row[response]
+    rule = settings["screening"]["rule"]
+    analysis = analyze_table(table, response, names, "plackett-burman",
+                             levels=[_levels(study)[n] for n in names],
+                             alpha=settings["screening"]["alpha"],
+                             dummies=list(design.dummies))
+    significant = analysis["significant"][rule]
+    effects = {e["term"]: e for e in analysis["effects"]}
+    by_size = sorted(names, key=lambda n: -abs(effects[n].get("t_value") or
+                                               effects[n]["effect"]))
+    ranked = [n for n in by_size if n in significant]
+    limits = settings["screening"]
+    chosen = ranked[:limits["max_factors"]]
+    notes = []
+    if len(ranked) > len(chosen):
+        notes.append(f"{len(ranked)} factors are significant; the {len(chosen)} with the "
+                     f"largest |t| go on: {', '.join(chosen)}")
+    if len(chosen) < limits["min_factors"]:
+        topped = [n for n in by_size if n not in chosen][:limits["min_factors"] - len(chosen)]
+        notes.append(f"{len(ranked)} factor(s) significant by the {rule} rule; the next "
+                     f"largest |t| ({', '.join(topped)}) go on too, to reach "
+                     f"min_factors = {limits['min_factors']}")
+        chosen += topped
+    mean = float(table[response].mean())
+    upward = settings["target"] > mean
+    return StageOutcome({"screening": {
+        "analysis": analysis, "table": records(table), "rule": rule, "significant": ranked,
+        "chosen": chosen, "mean_response": mean,
+        "direction": "ascent" if upward else "descent", "notes": notes}}, "ascent")
+
+
+def path_line(campaign: dict, settings: dict) -> tuple[dict[str, float], dict[str, float]]:
+    """Origin and step of the path in coded units: step i lies at origin + i·step.
+
+    ``equal-step`` (seed Table 6): every factor moves from one end of its range to the
+    other in ``n_steps`` equal steps, upward where its effect pushes toward the target.
+    ``first-order`` (rsm::steepest): from the centre along the effects' gradient, in
+    steps of ``step_coded`` (Euclidean, coded units).
+    """
+    screening = campaign["outputs"]["screening"]
+    effects = {e["term"]: e["effect"] for e in screening["analysis"]["effects"]}
+    up = 1.0 if screening["direction"] == "ascent" else -1.0
+    chosen = screening["chosen"]
+    ascent = settings["ascent"]
+    if ascent["method"] == "first-order":
+        gradient = np.array([effects[n] for n in chosen]) * up
+        unit = gradient / np.linalg.norm(gradient)
+        return (dict.fromkeys(chosen, 0.0),
+                {n: float(u * ascent["step_coded"]) for n, u in zip(chosen, unit, strict=True)})
+    delta = 2.0 / (ascent["n_steps"] - 1)
+    signs = {n: float(np.sign(effects[n]) * up) for n in chosen}
+    return {n: -signs[n] for n in chosen}, {n: signs[n] * delta for n in chosen}
+
+
+def _path_design(study: dict, settings: dict, campaign: dict, indices: list[int]
+                 ) -> DesignSpec:
+    """Steps ``indices`` of the path (see :func:`path_line`)."""
+    origin, step = path_line(campaign, settings)
+    levels = _levels(study)
+    chosen = [levels[n] for n in origin]
+    coded = np.array([[origin[f.name] + i * step[f.name] for f in chosen] for i in indices])
+    actual = np.array([[float(f.to_actual(c)) for f, c in zip(chosen, row, strict=True)]
+                       for row in coded])
+    if np.any(~np.isfinite(actual)) or np.any(actual <= 0):
+        raise CampaignError("ascent: the path would take a bond parameter to zero or below")
+    return _design("steepest-ascent", chosen, coded,
+                   _held(study, settings, list(origin)), settings,
+                   {"path_indices": indices, "origin_coded": origin, "step_coded": step,
+                    "method": settings["ascent"]["method"]})
+
+
+def start_ascent(study: dict, settings: dict, campaign: dict) -> list[DesignSpec]:
+    """The first ``n_steps`` steps of the path."""
+    return [_path_design(study, settings, campaign,
+                         list(range(settings["ascent"]["n_steps"])))]
+
+
+def _path_table(settings: dict, campaign: dict, runs: list[dict]) -> pd.DataFrame:
+    response = settings["response"]
+    chosen = campaign["outputs"]["screening"]["chosen"]
+    origin, step = path_line(campaign, settings)
+    means = point_means(runs, response)
+    first = max(chosen, key=lambda n: abs(step[n]))
+    means["step_index"] = np.rint((means[first] - origin[first]) / step[first]).astype(int)
+    table = means.sort_values("step_index").reset_index(drop=True)
+    out = table[["step_index"]].copy()
+    for name in chosen:
+        out[name] = table[f"{name}_actual"]
+    out[response] = table[response]
+    return out
+
+
+def finish_ascent(study: dict, settings: dict, runs: list[dict], campaign: dict
+                  ) -> StageOutcome:
+    """Stop where the relative error turns upward, or extend the path past its end."""
+    response, target = settings["response"], settings["target"]
+    chosen = campaign["outputs"]["screening"]["chosen"]
+    table = _path_table(settings, campaign, runs)
+    levels = _levels(study)
+    outcome = best_step(table, chosen, response, target,
+                        {n: levels[n].scale for n in chosen})
+    indices = table["step_index"].tolist()
+    at_end = outcome.best_step in (1, len(table))
+    extensions = len(campaign["designs"].get("ascent", [])) - 1
+    step_table = outcome.table
+    if at_end and extensions < settings["ascent"]["max_extensions"]:
+        count = settings["ascent"]["extension_steps"]
+        if outcome.best_step == len(table):
+            more = list(range(indices[-1] + 1, indices[-1] + 1 + count))
+        else:
+            more = list(range(indices[0] - count, indices[0]))
+        try:
+            design = _path_design(study, settings, campaign, more)
+        except CampaignError as err:
+            log.info("campaign %s: path not extended: %s", campaign["id"], err)
+        else:
+            return StageOutcome({"ascent": {"steps": records(step_table), "extended": True}},
+                                more_designs=[design])
+    notes = list(outcome.notes)
+    next_levels = []
+    for factor in outcome.next_levels:
+        if factor.scale == "linear" and factor.low <= 0:
+            centre, half = factor.midpoint, factor.midpoint / 2
+            notes.append(f"{factor.name}: the extrapolated level {factor.low:g} is not "
+                         f"positive; the Box–Behnken levels are {centre:g} ± {half:g}")
+            factor = Factor(factor.name, centre - half, centre + half)
+        next_levels.append(factor)
+    if at_end:
+        notes.append("the best step is still at an end of the path after "
+                     f"{extensions} extension(s): the Box–Behnken region is centred there")
+    return StageOutcome({"ascent": {
+        "steps": records(step_table), "best_step": outcome.best_step,
+        "best_step_index": int(indices[outcome.best_step - 1]),
+        "next_levels": [{"name": f.name, "low": f.low, "center": f.midpoint,
+                         "high": f.high, "scale": f.scale} for f in next_levels],
+        "extensions": extensions, "notes": notes}}, "box-behnken")
+
+
+def _bbd_levels(campaign: dict) -> list[Factor]:
+    return [Factor(f["name"], f["low"], f["high"], scale=f["scale"])
+            for f in campaign["outputs"]["ascent"]["next_levels"]]
+
+
+def start_box_behnken(study: dict, settings: dict, campaign: dict) -> list[DesignSpec]:
+    """The Box–Behnken design around the best step of the path."""
+    levels = _bbd_levels(campaign)
+    names = [f.name for f in levels]
+    if len(names) < 3:
+        raise CampaignError(f"box-behnken: {len(names)} factor(s) went on from the "
+                            "screening; a Box–Behnken design needs at least 3 (raise "
+                            "screening.max_factors or use a looser screening.rule)")
+    coded = box_behnken(names, CENTER_POINTS).matrix()
+    return [_design("box-behnken", levels, coded, _held(study, settings, names), settings,
+                    {"levels": campaign["outputs"]["ascent"]["next_levels"],
+                     "center_points": CENTER_POINTS})]
+
+
+def finish_box_behnken(study: dict, settings: dict, runs: list[dict], campaign: dict
+                       ) -> StageOutcome:
+    """Second-order fit, ANOVA, and the ranked settings that hit the target."""
+    response, target = settings["response"], settings["target"]
+    levels = _bbd_levels(campaign)
+    names = [f.name for f in levels]
+    means = point_means(runs, response)
+    table = means[[*names, response]]
+    model = settings["box_behnken"]["model"]
+    analysis = analyze_table(table, response, names, "box-behnken", model, levels,
+                             units="coded")
+    tolerance = settings["optimisation"]["tolerance_percent"] / 100.0
+    lower, upper = sorted((target * (1 - tolerance), target * (1 + tolerance)))
+    solved = optimize_table(table, response, names, "target", target, "box-behnken", model,
+                            levels, lower=min(lower, float(table[response].min())),
+                            upper=max(upper, float(table[response].max())),
+                            n_starts=settings["optimisation"]["n_starts"],
+                            seed=settings["seed"], units="coded")
+    best = solved["solutions"][0]
+    held = _held(study, settings, names)
+    notes = list(solved["notes"])
+    if best["desirability"] < 1 - 1e-6:
+        notes.append(f"the target is not reached inside the Box–Behnken region: the best "
+                     f"prediction is {best['predicted']:.4g}")
+    return StageOutcome({"box_behnken": {"analysis": analysis, "table": records(means)},
+                         "optimum": {"solutions": solved["solutions"],
+                                     "parameters": {**best["actual"], **held},
+                                     "coded": best["coded"], "predicted": best["predicted"],
+                                     "prediction_interval": best["prediction_interval"],
+                                     "limits": solved["limits"], "notes": notes}},
+                        "verification")
+
+
+def start_verification(study: dict, settings: dict, campaign: dict) -> list[DesignSpec]:
+    """The optimum on the calibration packings and new ones; each validation test."""
+    levels = _bbd_levels(campaign)
+    optimum = campaign["outputs"]["optimum"]
+    coded = np.array([[optimum["coded"][f.name] for f in levels]])
+    held = _held(study, settings, [f.name for f in levels])
+    calibration = specimen_seeds(settings)
+    fresh = new_specimen_seeds(settings, settings["verification"]["extra_specimens"])
+    designs = [_design("user", levels, coded, held, settings,
+                       {"role": "verification", "calibration_seeds": calibration},
+                       seeds=calibration + fresh)]
+    for test in settings["validation"]:
+        designs.append(_design("user", levels, coded, held, settings,
+                               {"role": "validation", "name": test["name"],
+                                "study_overrides": {"rig": test["rig"]}},
+                               seeds=calibration))
+    return designs
+
+
+def summarise(values: list[float], target: float) -> dict:
+    """Mean, spread, relative errors (Eq. 5) and a 95 % interval of the population mean."""
+    v = np.asarray(values, float)
+    out = {"n": len(v), "mean": float(v.mean()),
+           "relative_error_percent": float(relative_error_percent(v.mean(), target))}
+    if len(v) > 1:
+        sd = float(v.std(ddof=1))
+        half = float(stats.t.ppf(0.975, len(v) - 1) * sd / np.sqrt(len(v)))
+        out |= {"sd": sd, "cv_percent": 100 * sd / abs(float(v.mean())),
+                "mean_ci95": [float(v.mean()) - half, float(v.mean()) + half]}
+    return out
+
+
+def finish_verification(study: dict, settings: dict, runs_by_design: dict[int, list[dict]],
+                        campaign: dict, designs: dict[int, dict]) -> StageOutcome:
+    """Per-packing relative errors; in-sample, new-packing and overall summaries."""
+    response, target = settings["response"], settings["target"]
+    calibration = set(specimen_seeds(settings))
+    verification, validation = {}, []
+    for design_id, runs in runs_by_design.items():
+        parameters = designs[design_id]["parameters"]
+        per_seed = [{"run_id": r["id"], "seed": r["seed"],
+                     "calibration_packing": r["seed"] in calibration,
+                     "value": r["responses"][response],
+                     "bonds_broken": sum((r["bond_breaks"] or {}).values())} for r in runs]
+        if parameters["role"] == "verification":
+            for item in per_seed:
+                item["relative_error_percent"] = float(relative_error_percent(item["value"],
+                                                                              target))
+            values = [p["value"] for p in per_seed]
+            verification = {"target": target, "response": response, "runs": per_seed,
+                            "all": summarise(values, target),
+                            "calibration_packings": summarise(
+                                [p["value"] for p in per_seed if p["calibration_packing"]],
+                                target)}
+            fresh = [p["value"] for p in per_seed if not p["calibration_packing"]]
+            if fresh:
+                verification["new_packings"] = summarise(fresh, target)
+        else:
+            test = next(t for t in settings["validation"] if t["name"] == parameters["name"])
+            values = [r["responses"][test["response"]] for r in runs]
+            validation.append({"name": test["name"], "rig": test["rig"],
+                               "response": test["response"], "measured": test["measured"],
+                               "values": values, **summarise(values, test["measured"])})
+    wall = time.time() - campaign["created_unix_s"]
+    return StageOutcome({"verification": verification, "validation": validation,
+                         "wall_s": {"expected": campaign["expected_wall_s"], "real": wall}})
+
+
+class Calibration:
+    """The calibration workflow as the :class:`service.workflows.driver.WorkflowDriver` runs it.
+
+    ``parallel_runs`` (the worker threads) turns the timing run into an expected wall time.
+    """
+
+    name = "calibration"
+    first_stage = STAGES[0]
+
+    def __init__(self, parallel_runs: int = 1):
+        self.parallel_runs = parallel_runs
+
+    def start(self, stage: str, study: dict, settings: dict, campaign: dict
+              ) -> list[DesignSpec]:
+        """The designs that start ``stage``."""
+        if stage == "timing":
+            return start_timing(study, settings)
+        if stage == "screening":
+            return start_screening(study, settings)
+        return {"ascent": start_ascent, "box-behnken": start_box_behnken,
+                "verification": start_verification}[stage](study, settings, campaign)
+
+    def finish(self, stage: str, study: dict, settings: dict, campaign: dict,
+               runs_by_design: dict[int, list[dict]], designs: dict[int, dict]
+               ) -> StageOutcome:
+        """Analyse ``stage``'s finished runs."""
+        runs = [r for group in runs_by_design.values() for r in group]
+        if stage == "timing":
+            return finish_timing(study, settings, runs, campaign, self.parallel_runs)
+        if stage == "verification":
+            return finish_verification(study, settings, runs_by_design, campaign, designs)
+        return {"screening": finish_screening, "ascent": finish_ascent,
+                "box-behnken": finish_box_behnken}[stage](study, settings, runs, campaign)
+
+
+def campaign_status(db: Database, campaign: dict) -> dict:
+    """A campaign with its run counts (all designs together) and per-stage design ids."""
+    counts: dict[str, int] = defaultdict(int)
+    for ids in campaign["designs"].values():
+        for design_id in ids:
+            for state, n in (studies.get_design(db, design_id) or {}).get("counts", {}).items():
+                counts[state] += n
+    total = sum(counts.values())
+    done = sum(counts.get(s, 0) for s in FINISHED_STATES)
+    elapsed = (campaign["finished_unix_s"] or time.time()) - campaign["created_unix_s"]
+    return {**campaign, "runs": {"total": total, "finished": done, "counts": dict(counts)},
+            "elapsed_s": elapsed}

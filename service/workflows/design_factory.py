@@ -1,0 +1,54 @@
+"""Run specifications of a design's coded points: factor values, run order and seeds."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from doe.coding import Factor
+from storage.studies import RunSpec
+
+
+def study_factor(row: dict) -> Factor:
+    """A study's factor row as a :class:`doe.coding.Factor`."""
+    return Factor(row["name"], row["low"], row["high"], scale=row["scale"], unit=row["unit"])
+
+
+def make_runs(chosen: Sequence[Factor], coded, held: dict[str, float], seed: int,
+              randomize: bool = True, specimen_seeds: Sequence[int] | None = None
+              ) -> list[RunSpec]:
+    """Run specifications of the coded points ``coded`` of the factors ``chosen``.
+
+    Factors held fixed get their ``held`` actual value; see :func:`runs_of_points`.
+    """
+    coded = np.asarray(coded, dtype=float).reshape(-1, len(chosen))
+    names = [f.name for f in chosen]
+    points = []
+    for row in coded:
+        point = {n: float(v) for n, v in zip(names, row, strict=True)}
+        actual = {f.name: float(f.to_actual(point[f.name])) for f in chosen} | held
+        points.append((point, actual))
+    return runs_of_points(points, seed, randomize, specimen_seeds)
+
+
+def runs_of_points(points: Sequence[tuple[dict, dict]], seed: int, randomize: bool = True,
+                   specimen_seeds: Sequence[int] | None = None) -> list[RunSpec]:
+    """Run specifications of design points given as (coded, actual) dictionaries.
+
+    Without ``specimen_seeds`` every run gets its own seed drawn from ``seed``; with them,
+    every point is run once per seed (the same specimens at every point: common random
+    numbers), and its replicates have consecutive standard orders.  The run order is
+    randomised with ``seed`` unless ``randomize`` is false.
+    """
+    if specimen_seeds:
+        expanded = [(point, actual, int(s)) for point, actual in points for s in specimen_seeds]
+    else:
+        seeds = np.random.SeedSequence(seed).generate_state(len(points))
+        expanded = [(point, actual, int(s)) for (point, actual), s in zip(points, seeds,
+                                                                          strict=True)]
+    order = (np.random.default_rng(seed).permutation(len(expanded)) if randomize
+             else np.arange(len(expanded)))
+    position = np.argsort(order)
+    return [RunSpec(i + 1, int(position[i]) + 1, point, actual, run_seed)
+            for i, (point, actual, run_seed) in enumerate(expanded)]

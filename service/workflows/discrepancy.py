@@ -1,0 +1,563 @@
+"""The discrepancy workflow: where a calibrated model misses its measurements, and why.
+
+Stages (a campaign with ``settings["workflow"] == "discrepancy"``):
+
+1. ``signatures``: the calibrated model at every measured condition (and at the
+   unmeasured ``extra_conditions``), once as it is and once per parameter of every candidate
+   effect at its probe value (coded 0, the middle of its physical range).  Then
+   :mod:`doe.discrepancy` compares the model with the measurements (residuals, Holm),
+   fits each candidate's signature to the residual pattern, ranks the candidates and names
+   one only if the evidence allows; when two cannot be told apart it says which extra
+   measurement would separate them.  A null finding ends the workflow here.
+2. ``calibration``: a design over the named effect's coded parameters (five levels for one,
+   a face-centred central composite for two or more, with any re-tuned bond parameters);
+   quadratic surfaces of every prediction, fitted to the measurements by bounded least
+   squares, with Gauss–Newton intervals.
+3. ``verification``: the model with the effect at its calibrated value at every measured
+   condition: the residuals after, and how much the weighted RMS gap shrank.
+
+Parameters are coded per candidate: −1 is the effect switched off, +1 the far end of its
+physical range, linear in the parameter or, for the Weibull modulus m, in 1/m (so that
+m → ∞, no scatter, is the "off" end; dem_core writes it m = 0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from doe.analysis import jsonable, records
+from doe.designs import central_composite, default_factor_names
+from doe.discrepancy import (
+    fit_parameters,
+    pooled_cv,
+    rank_candidates,
+    residual_table,
+    separating_measurements,
+    weighted_rms,
+)
+from doe.errors import DoeError
+from service.workflows.calibration import specimen_seeds
+from service.workflows.design_factory import runs_of_points
+from service.workflows.driver import StageOutcome
+from storage.studies import DesignSpec
+
+FEATURES = ("peak_force_n", "displacement_at_peak_m", "initial_stiffness_n_per_m",
+            "work_to_failure_j")
+STAGES = ("signatures", "calibration", "verification")
+SINGLE_PARAMETER_LEVELS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+
+
+class DiscrepancyError(DoeError):
+    """The discrepancy analysis cannot go on; the message names the field or the reason."""
+
+
+@dataclass(frozen=True)
+class EffectParameter:
+    """One parameter of a candidate effect: its "off" value and the end of its range.
+
+    ``targets`` are the dem_core effect parameters it sets (default: ``name`` itself); one
+    catalogue parameter may set several to the same value.
+    """
+
+    name: str
+    off: float
+    limit: float
+    reciprocal: bool = False
+    targets: tuple[str, ...] = ()
+
+    @property
+    def dem_names(self) -> tuple[str, ...]:
+        """The dem_core effect parameters this one sets."""
+        return self.targets or (self.name,)
+
+    def _u(self, value: float) -> float:
+        return (0.0 if value == 0 else 1.0 / value) if self.reciprocal else value
+
+    def to_actual(self, coded: float) -> float:
+        """The dem_core value at coded level ``coded`` (−1 off, +1 the range's end)."""
+        u_off, u_limit = self._u(self.off), self._u(self.limit)
+        u = u_off + (coded + 1.0) / 2.0 * (u_limit - u_off)
+        return self._u(u) if self.reciprocal else u
+
+    def to_coded(self, value: float) -> float:
+        """The coded level of a dem_core value."""
+        u_off, u_limit = self._u(self.off), self._u(self.limit)
+        return 2.0 * (self._u(value) - u_off) / (u_limit - u_off) - 1.0
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A physical effect dem_core can switch on, with its one or two parameters."""
+
+    name: str
+    description: str
+    parameters: tuple[EffectParameter, ...]
+
+
+CATALOGUE = {c.name: c for c in (
+    Candidate("interface", "distinct skin–core interface bonds (stiffness and strength as "
+              "multiples of the skin–skin bonds)",
+              (EffectParameter("interface.stiffness_ratio", 1.0, 0.1),
+               EffectParameter("interface.strength_ratio", 1.0, 0.1))),
+    Candidate("viscous_damping", "rate-dependent viscous bond damping (normal and shear "
+              "dashpots with one damping ratio ζ)",
+              (EffectParameter("viscous_damping.ratio", 0.0, 4.0,
+                               targets=("viscous_damping.normal_ratio",
+                                        "viscous_damping.shear_ratio")),)),
+    Candidate("strength_scatter", "Weibull scatter of bond strengths (modulus m; coded in "
+              "1/m, off = no scatter, +1 = m 2)",
+              (EffectParameter("strength_scatter.weibull_modulus", 0.0, 2.0,
+                               reciprocal=True),)),
+    Candidate("moisture", "moisture-dependent softening of bond stiffness and strength "
+              "(per percent moisture content above the calibration's)",
+              (EffectParameter("moisture.softening_per_percent", 0.0, 0.04),)),
+    Candidate("rolling", "rolling resistance of the particle contacts (coefficient μ_r)",
+              (EffectParameter("rolling.friction", 0.0, 1.0),)),
+)}
+
+
+def discrepancy_settings(body: dict, study: dict, model_parameters: dict[str, float]) -> dict:
+    """Validated, complete settings of a new discrepancy analysis (JSON-ready).
+
+    ``model_parameters`` are the calibrated model's study factor values.  Raises
+    DiscrepancyError naming the field when the body does not fit the study.
+    """
+    names = {f["name"] for f in study["factors"]}
+    missing = sorted(names - set(model_parameters))
+    if missing:
+        raise DiscrepancyError(f"model.parameters: no value for {', '.join(missing)}")
+    candidates = list(dict.fromkeys(body.get("candidates") or CATALOGUE))
+    unknown = [c for c in candidates if c not in CATALOGUE]
+    if unknown:
+        raise DiscrepancyError(f"candidates: unknown {unknown}; the catalogue has "
+                               f"{sorted(CATALOGUE)}")
+    add = body.get("add", "auto")
+    if add not in ("auto", "none", *candidates):
+        raise DiscrepancyError(f"add: {add!r} is neither 'auto', 'none' nor a candidate")
+    retune = list(dict.fromkeys(body.get("retune") or []))
+    bad = [r for r in retune if r not in names]
+    if bad:
+        raise DiscrepancyError(f"retune: {bad} are not factors of study {study['id']}")
+    conditions = [*body["measurements"], *(body.get("extra_conditions") or [])]
+    candidate_names = {n for c in candidates for p in CATALOGUE[c].parameters
+                       for n in p.dem_names}
+    seen = set()
+    for index, condition in enumerate(conditions):
+        if condition["name"] in seen:
+            raise DiscrepancyError(f"conditions[{index}].name: {condition['name']!r} "
+                                   "is used twice")
+        seen.add(condition["name"])
+        check_condition(condition, f"conditions[{index}]", candidate_names)
+    # a curve is kept as its four features (the settings are re-read on every pass)
+    measurements = [{**{k: v for k, v in m.items() if k != "curves"},
+                     "replicates": measured_replicates(m, f"measurements[{i}]"),
+                     "curves_read": len(m.get("curves") or [])}
+                    for i, m in enumerate(body["measurements"])]
+    features = list(dict.fromkeys(body.get("features") or [])) or [f for f in FEATURES
+                                        if any(f in r for m in measurements
+                                               for r in m["replicates"])]
+    replicates = {(m["name"], f): [r[f] for r in m["replicates"] if f in r]
+                  for m in measurements for f in features}
+    cv = pooled_cv({k: v for k, v in replicates.items() if v})
+    unmeasured = [f for f in features if f not in cv or cv[f][1] == 0]
+    if unmeasured:
+        raise DiscrepancyError(f"features: {unmeasured[0]} needs replicates (≥ 2 in some "
+                               "measurement) to estimate its measurement error")
+    exact = [f for f in features if cv[f][0] == 0]
+    if exact:
+        raise DiscrepancyError(f"features: the replicates of {exact[0]} do not differ at "
+                               "all, so they give no measurement error")
+    moving = [p.name for c in candidates for p in CATALOGUE[c].parameters] + list(retune)
+    return jsonable({**body, "workflow": "discrepancy", "candidates": candidates,
+                     "add": add, "retune": list(retune), "features": list(features),
+                     "measurements": measurements,
+                     "extra_conditions": body.get("extra_conditions") or [],
+                     "model_parameters": {n: float(v) for n, v in model_parameters.items()
+                                          if n in names},
+                     "moving": moving})
+
+
+def check_condition(condition: dict, where: str, candidate_names: set[str]) -> None:
+    """Refuse a condition's unknown rig, specimen or effect keys, and effects that are a
+    candidate's parameters (the workflow sets those itself)."""
+    import dataclasses
+
+    from dem_core.rigs import RigSpec
+    from dem_core.specimen import SpecimenSpec
+    from service.runner.dem_simulator import EFFECT_NAMES
+
+    known = {"rig": {f.name for f in dataclasses.fields(RigSpec)},
+             "specimen": {f.name for f in dataclasses.fields(SpecimenSpec)} | {"fidelity"},
+             "effects": EFFECT_NAMES}
+    for section, names in known.items():
+        unknown = sorted(set(condition.get(section) or {}) - names)
+        if unknown:
+            raise DiscrepancyError(f"{where}.{section}.{unknown[0]}: unknown; known: "
+                                   f"{sorted(names)}")
+    taken = sorted(set(condition.get("effects") or {}) & candidate_names)
+    if taken:
+        raise DiscrepancyError(f"{where}.effects.{taken[0]}: is a parameter of a candidate "
+                               "effect; a condition sets condition variables only (such as "
+                               "moisture.content_percent)")
+
+
+def measured_replicates(measurement: dict, where: str) -> list[dict]:
+    """A measurement's replicates as feature dicts; curves become the four features.
+
+    A curve's features follow the simulator's own definitions
+    (:func:`dem_core.simulate.responses_of`), so model and measurement are read alike.
+    """
+    from dem_core.simulate import responses_of
+
+    replicates = [dict(r) for r in measurement.get("replicates") or []]
+    for j, replicate in enumerate(replicates):
+        for feature, value in replicate.items():
+            if feature not in FEATURES:
+                raise DiscrepancyError(f"{where}.replicates[{j}].{feature}: unknown "
+                                       f"feature; known: {list(FEATURES)}")
+            if not (isinstance(value, int | float) and math.isfinite(value)):
+                raise DiscrepancyError(f"{where}.replicates[{j}].{feature}: must be a "
+                                       "finite number")
+    for j, curve in enumerate(measurement.get("curves") or []):
+        d, f = curve["displacement_m"], curve["force_n"]
+        if len(d) != len(f) or len(d) < 3:
+            raise DiscrepancyError(f"{where}.curves[{j}]: needs ≥ 3 points and as many "
+                                   "forces as displacements")
+        features = responses_of(d, f)
+        bad = [k for k, v in features.items() if not math.isfinite(v)]
+        if bad:
+            raise DiscrepancyError(f"{where}.curves[{j}]: its {bad[0]} is not finite (a "
+                                   "curve needs a peak after its first point)")
+        replicates.append(features)
+    if not replicates:
+        raise DiscrepancyError(f"{where}: give replicates or curves")
+    return replicates
+
+
+def _parameter(name: str) -> EffectParameter:
+    return next(p for c in CATALOGUE.values() for p in c.parameters if p.name == name)
+
+
+def baseline(settings: dict) -> dict[str, float]:
+    """Coded levels of the calibrated model: every effect off, re-tuned factors at 0."""
+    return {n: (0.0 if n in settings["retune"] else -1.0) for n in settings["moving"]}
+
+
+def actual_values(settings: dict, coded: dict[str, float]) -> dict[str, float]:
+    """A run's actual values: the model's bond parameters, effects and re-tuned factors."""
+    fraction = settings["retune_fraction"]
+    model = settings["model_parameters"]
+    actual = {n: v for n, v in model.items() if n not in settings["retune"]}
+    for name, level in coded.items():
+        if name in settings["retune"]:
+            actual[name] = model[name] * (1.0 + fraction * level)
+            continue
+        parameter = _parameter(name)
+        for target in parameter.dem_names:
+            actual[target] = parameter.to_actual(level)
+    return actual
+
+
+def condition_overrides(study: dict, condition: dict) -> dict:
+    """The study sections a condition replaces (rig, specimen, effects of the material)."""
+    overrides = {}
+    for section in ("rig", "specimen"):
+        if condition.get(section):
+            overrides[section] = dict(condition[section])
+    if condition.get("effects"):
+        effects = {**((study.get("material") or {}).get("effects") or {}),
+                   **condition["effects"]}
+        overrides["material"] = {"effects": effects}
+    return overrides
+
+
+def _designs(study: dict, settings: dict, conditions: list[dict],
+             points: list[dict[str, float]], role: str) -> list[DesignSpec]:
+    moving = settings["moving"]
+    seeds = specimen_seeds(settings)
+    designs = []
+    for condition in conditions:
+        runs = runs_of_points([(p, actual_values(settings, p)) for p in points],
+                              settings["seed"], True, seeds)
+        designs.append(DesignSpec(
+            "user", moving, [[p[n] for n in moving] for p in points], runs,
+            {"role": role, "condition": condition["name"], "campaign": True,
+             "specimen_seeds": seeds,
+             "study_overrides": condition_overrides(study, condition)},
+            max_attempts=settings["max_attempts"]))
+    return designs
+
+
+def _key(settings: dict, coded: dict[str, float]) -> str:
+    return ",".join(f"{coded[n]:.9g}" for n in settings["moving"])
+
+
+def _evaluations(settings: dict, campaign: dict, runs_by_design: dict[int, list[dict]],
+                 designs: dict[int, dict]) -> dict[str, dict]:
+    """Earlier evaluations merged with these runs: key → {coded, predictions}.
+
+    A prediction is (mean, standard error, packings) of each feature over the packings.
+    """
+    merged = {e["key"]: e for e in campaign["outputs"].get("evaluations", [])}
+    grouped: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for design_id, runs in runs_by_design.items():
+        condition = designs[design_id]["parameters"]["condition"]
+        for run in runs:
+            grouped[(_key(settings, run["coded"]), condition)].append(run)
+    for (key, condition), runs in grouped.items():
+        entry = merged.setdefault(key, {"key": key, "coded": runs[0]["coded"],
+                                        "predictions": {}})
+        values = {f: np.array([r["responses"][f] for r in runs], float) for f in FEATURES}
+        entry["predictions"][condition] = {
+            f: [float(v.mean()), float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1
+                else 0.0, len(v)] for f, v in values.items()}
+    return merged
+
+
+def _points_measured(settings: dict) -> list[tuple[str, str]]:
+    return [(m["name"], f) for m in settings["measurements"] for f in settings["features"]
+            if any(f in r for r in m["replicates"])]
+
+
+def _replicates(settings: dict) -> dict[tuple[str, str], list[float]]:
+    return {(m["name"], f): [r[f] for r in m["replicates"] if f in r]
+            for m in settings["measurements"] for f in settings["features"]
+            if any(f in r for r in m["replicates"])}
+
+
+def _residuals(settings: dict, evaluation: dict) -> pd.DataFrame:
+    predicted = {(c, f): tuple(evaluation["predictions"][c][f])
+                 for c, f in _points_measured(settings)}
+    return residual_table(_replicates(settings), predicted, settings["alpha"])
+
+
+def _probe(settings: dict, parameter: str) -> dict[str, float]:
+    return {**baseline(settings), parameter: 0.0}
+
+
+def _change(evaluations: dict, settings: dict, parameter: str,
+            points: list[tuple[str, str]]) -> np.ndarray:
+    base = evaluations[_key(settings, baseline(settings))]["predictions"]
+    probe = evaluations[_key(settings, _probe(settings, parameter))]["predictions"]
+    return np.array([probe[c][f][0] / base[c][f][0] - 1.0 for c, f in points])
+
+
+def analyse(settings: dict, evaluations: dict) -> dict:
+    """Residuals of the calibrated model, the ranked candidates and the decision."""
+    points = _points_measured(settings)
+    table = _residuals(settings, evaluations[_key(settings, baseline(settings))])
+    cv = pooled_cv(_replicates(settings))
+    df_error = min(df for df in (cv[f][1] for f in settings["features"] if f in cv) if df)
+    signatures, changes = {}, {}
+    for name in settings["candidates"]:
+        parameters = [p.name for p in CATALOGUE[name].parameters]
+        columns = np.column_stack([_change(evaluations, settings, p, points)
+                                   for p in parameters])
+        changes[name] = {p: columns[:, j].tolist() for j, p in enumerate(parameters)}
+        # β = 1 is the probe (coded 0): the range −1…+1 is β ∈ [0, 2]
+        signatures[name] = (columns, [[0.0, 2.0]] * len(parameters), parameters)
+    ranking = rank_candidates(table["residual"], table["residual_se"], signatures, df_error,
+                              settings["alpha"])
+    significant = int(table["significant"].sum())
+    out = {"residuals": records(table), "significant": significant, "points": len(table),
+           "weighted_rms": weighted_rms(table["residual"], table["residual_se"]),
+           "pooled_cv": {f: {"cv": v, "df": d} for f, (v, d) in cv.items()},
+           "ranking": records(ranking.table), "verdict": ranking.verdict,
+           "named": ranking.named, "indistinguishable": list(ranking.indistinguishable),
+           "signatures": changes,
+           "fits": {f.name: f.as_dict() for f in ranking.fits}, "separating": []}
+    if ranking.indistinguishable:
+        out["separating"] = _separating(settings, evaluations, ranking, cv)
+    out["finding"] = _finding(out, settings)
+    return out
+
+
+def _separating(settings: dict, evaluations: dict, ranking, cv) -> list[dict]:
+    measured = set(_points_measured(settings))
+    conditions = [m["name"] for m in settings["measurements"]] + [
+        c["name"] for c in settings["extra_conditions"]]
+    others = [(c, f) for c in conditions for f in FEATURES if (c, f) not in measured]
+    if not others:
+        return []
+    n = float(np.median([len(v) for v in _replicates(settings).values()]))
+    typical = float(np.median([v for v, d in cv.values() if d]))
+    se = np.array([cv.get(f, (typical, 0))[0] / np.sqrt(n) for _, f in others])
+    fits = {f.name: f for f in ranking.fits}
+    patterns = {}
+    for name in ranking.indistinguishable:
+        columns = np.column_stack([_change(evaluations, settings, p.name, others)
+                                   for p in CATALOGUE[name].parameters])
+        patterns[name] = columns @ np.array(fits[name].beta)
+    return records(separating_measurements(others, patterns, se).head(5))
+
+
+def _finding(out: dict, settings: dict) -> str:
+    where = (f"{out['significant']} of {out['points']} measured values disagree with the "
+             f"model beyond measurement error (Holm, α = {settings['alpha']})")
+    if out["named"]:
+        return f"{where}; the most likely missing effect is {out['named']}: {out['verdict']}"
+    if out["indistinguishable"]:
+        tip = ""
+        if out["separating"]:
+            best = out["separating"][0]
+            tip = (f"; measuring {best['feature']} in {best['condition']} would separate "
+                   f"them ({best['separation']:.1f} standard errors apart)")
+        return f"{where}; {out['verdict']}{tip}"
+    if out["significant"]:
+        return f"{where}, but {out['verdict']}"
+    return (f"no significant discrepancy: every measured value lies within measurement "
+            f"error of the model (Holm, α = {settings['alpha']}) and {out['verdict']}; "
+            "no effect is named")
+
+
+def _calibration_points(settings: dict, effect: str, centre: dict | None = None,
+                        half_width: float = 1.0) -> tuple[list[str], list[dict]]:
+    """The calibration design's points: ``half_width`` around ``centre`` (coded), clipped."""
+    names = [p.name for p in CATALOGUE[effect].parameters] + list(settings["retune"])
+    if len(names) == 1:
+        unit = np.array(SINGLE_PARAMETER_LEVELS).reshape(-1, 1)
+    else:
+        unit = central_composite(len(names), center_points=(1, 0), face="ccf").matrix()
+    middle = _window_centre(names, centre, half_width)
+    grid = np.unique(np.round(middle + half_width * unit, 9), axis=0)
+    return names, [{**baseline(settings), **dict(zip(names, map(float, row), strict=True))}
+                   for row in grid]
+
+
+def _window_centre(names: list[str], centre: dict | None, half_width: float) -> np.ndarray:
+    """The centre of a refinement window of ``half_width``, moved so that the window lies
+    inside the coded range (a full design there can fit a quadratic)."""
+    middle = np.array([(centre or {}).get(n, 0.0) for n in names])
+    return np.clip(middle, -1.0 + half_width, 1.0 - half_width)
+
+
+def fit_effect(settings: dict, evaluations: dict, effect: str, centre: dict | None = None,
+               half_width: float = 1.0) -> dict:
+    """Calibrate the added effect's parameters (and re-tuned factors) on the surfaces.
+
+    The surfaces are fitted to the evaluations inside the region ``half_width`` around
+    ``centre`` (the whole coded range by default), and the optimum is searched there.
+    """
+    names, _ = _calibration_points(settings, effect)
+    middle = _window_centre(names, centre, half_width)
+    lower, upper = middle - half_width, middle + half_width
+    others = {n: v for n, v in baseline(settings).items() if n not in names}
+    points = _points_measured(settings)
+    inside = [e for e in evaluations.values()
+              if all(abs(e["coded"][n] - v) < 1e-9 for n, v in others.items())
+              and all(lower[j] - 1e-9 <= e["coded"][n] <= upper[j] + 1e-9
+                      for j, n in enumerate(names))
+              and all(c in e["predictions"] for c, _ in points)]
+    x = np.array([[e["coded"][n] for n in names] for e in inside])
+    y = np.array([[e["predictions"][c][f][0] for c, f in points] for e in inside])
+    replicates = _replicates(settings)
+    mean = np.array([np.mean(replicates[p]) for p in points])
+    # the data's error relative to the measured mean (the model's packing spread included)
+    table = _residuals(settings, evaluations[_key(settings, baseline(settings))])
+    se = (np.hypot(table["measured_se"], table["predicted_se"])
+          / table["measured_mean"].abs()).to_numpy()
+    fit = fit_parameters(x, y, mean, se, default_factor_names(len(names)), lower, upper)
+    interval = np.clip(fit.interval(), -1.0, 1.0)
+    coded = {n: float(v) for n, v in zip(names, fit.coded, strict=True)}
+    full = {**baseline(settings), **coded}
+    table = []
+    for j, name in enumerate(names):
+        def actual(level: float, name=name) -> float:
+            if name in settings["retune"]:
+                return actual_values(settings, {**full, name: level})[name]
+            parameter = _parameter(name)
+            if parameter.reciprocal and level <= -1.0 + 1e-12:
+                return math.inf  # 1/m = 0: no scatter (reported as null, unbounded)
+            return parameter.to_actual(level)
+        low, high = sorted((actual(interval[j, 0]), actual(interval[j, 1])))
+        table.append({"parameter": name, "coded": coded[name], "value": actual(coded[name]),
+                      "ci95_low": low, "ci95_high": high,
+                      "at_region_bound": fit.at_bound[j]})
+    return {"effect": effect, "coded": full, "parameters": table, "chi2": fit.chi2,
+            "dof": fit.dof, "scale": fit.scale, "design_points": len(inside),
+            "half_width": half_width}
+
+
+class Discrepancy:
+    """The discrepancy workflow as the :class:`service.workflows.driver.WorkflowDriver` runs it."""
+
+    name = "discrepancy"
+    first_stage = STAGES[0]
+
+    def start(self, stage: str, study: dict, settings: dict, campaign: dict
+              ) -> list[DesignSpec]:
+        """The designs that start ``stage``."""
+        conditions = settings["measurements"]
+        if stage == "signatures":
+            points = [baseline(settings), *(_probe(settings, n) for n in settings["moving"]
+                                            if n not in settings["retune"])]
+            return _designs(study, settings, conditions + settings["extra_conditions"],
+                            points, stage)
+        outputs = campaign["outputs"]
+        if stage == "calibration":
+            done = {e["key"] for e in outputs["evaluations"]}
+            _, points = _calibration_points(settings, outputs["discrepancy"]["added"])
+            return _designs(study, settings, conditions,
+                            [p for p in points if _key(settings, p) not in done], stage)
+        return _designs(study, settings, conditions, [outputs["calibration"]["coded"]],
+                        stage)
+
+    def _calibrate(self, study: dict, settings: dict, campaign: dict, evaluations: dict,
+                   outputs: dict) -> StageOutcome:
+        """Fit this round; refine around its optimum while refinements are left.
+
+        Round r fits the region of half-width 2^−r around the previous optimum, with a
+        new design there (sequential response-surface refinement).
+        """
+        effect = campaign["outputs"]["discrepancy"]["added"]
+        rounds = list(campaign["outputs"].get("calibration_rounds", []))
+        previous = rounds[-1] if rounds else None
+        half_width = 0.5 ** len(rounds)
+        fit = fit_effect(settings, evaluations, effect,
+                         previous["coded"] if previous else None, half_width)
+        rounds.append(fit)
+        outputs |= {"calibration": fit, "calibration_rounds": rounds}
+        if len(rounds) <= settings["refinements"]:
+            done = set(evaluations)
+            _, points = _calibration_points(settings, effect, fit["coded"], half_width / 2)
+            new = [p for p in points if _key(settings, p) not in done]
+            if new:
+                return StageOutcome(outputs, more_designs=_designs(
+                    study, settings, settings["measurements"], new, "calibration"))
+        return StageOutcome(outputs, "verification")
+
+    def finish(self, stage: str, study: dict, settings: dict, campaign: dict,
+               runs_by_design: dict[int, list[dict]], designs: dict[int, dict]
+               ) -> StageOutcome:
+        """Analyse ``stage``'s runs and name the next stage (none after a null finding)."""
+        outcome = self._finish(stage, settings, study, campaign,
+                               _evaluations(settings, campaign, runs_by_design, designs))
+        outcome.outputs = jsonable(outcome.outputs)
+        return outcome
+
+    def _finish(self, stage: str, settings: dict, study: dict, campaign: dict,
+                evaluations: dict) -> StageOutcome:
+        outputs = {"evaluations": list(evaluations.values())}
+        if stage == "signatures":
+            found = analyse(settings, evaluations)
+            add = settings["add"]
+            found["added"] = found["named"] if add == "auto" else (None if add == "none"
+                                                                   else add)
+            outputs["discrepancy"] = found
+            return StageOutcome(outputs, "calibration" if found["added"] else None)
+        if stage == "calibration":
+            return self._calibrate(study, settings, campaign, evaluations, outputs)
+        after = _residuals(settings, evaluations[_key(settings,
+                                                      campaign["outputs"]["calibration"]
+                                                      ["coded"])])
+        before = campaign["outputs"]["discrepancy"]["weighted_rms"]
+        gap = weighted_rms(after["residual"], after["residual_se"])
+        outputs["after"] = {"residuals": records(after), "weighted_rms": gap,
+                            "significant": int(after["significant"].sum()),
+                            "gap_reduction": 1.0 - gap / before if before else 0.0}
+        return StageOutcome(outputs)

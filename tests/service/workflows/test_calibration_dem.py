@@ -1,0 +1,159 @@
+"""A complete campaign on dem_core at the test fidelity through the real HTTP API, its
+reports through the CLI, and the HTML report rendered in headless Chromium."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pandas as pd
+import pytest
+
+from service.cli.demo import SEED_DATA
+from service.cli.main import main
+from tests.service.server import start_server
+
+TARGET_N = 450.0
+CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
+
+
+def seed_study() -> dict:
+    levels = pd.read_csv(SEED_DATA / "table1_pb_factor_levels.csv")
+    return {"name": "two-layer stem, test fidelity",
+            "factors": [{"name": r["name"], "unit": r["unit"], "low": r["low"],
+                         "high": r["high"]} for _, r in levels.iterrows()],
+            "specimen": {"fidelity": "test"}, "rig": {"kind": "three-point-bending"},
+            "measured": {"peak_force_n": TARGET_N,
+                         "validation": [{"name": "axial tension", "rig": {"kind": "tension"},
+                                         "response": "peak_force_n", "measured": 150.0}]}}
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("dem-campaign")
+    process, base = start_server(folder, "--simulator", "service.runner.dem_simulator:simulate")
+    try:
+        study = httpx.post(f"{base}/api/v1/studies", json=seed_study()).json()
+        created = httpx.post(f"{base}/api/v1/studies/{study['id']}/campaigns",
+                             json={"specimens": 1, "seed": 0,
+                                   "verification": {"extra_specimens": 1}}).json()
+        deadline = time.monotonic() + 900
+        while time.monotonic() < deadline:
+            status = httpx.get(f"{base}/api/v1/campaigns/{created['id']}").json()
+            if status["state"] != "running":
+                break
+            time.sleep(1)
+        yield base, status, folder
+    finally:
+        os.killpg(process.pid, signal.SIGTERM)
+        process.wait(60)
+
+
+def test_the_campaign_runs_every_stage_and_verifies_within_5_percent(campaign):
+    base, status, _ = campaign
+    assert status["state"] == "succeeded", status["error"]
+    report = httpx.get(f"{base}/api/v1/campaigns/{status['id']}/report", timeout=60).json()
+    outputs = report["outputs"]
+    assert len(outputs["screening"]["table"]) == 12
+    assert len(outputs["screening"]["chosen"]) >= 3
+    assert outputs["ascent"]["best_step"] >= 1
+    assert len(outputs["box_behnken"]["table"]) == 13
+    assert outputs["box_behnken"]["analysis"]["anova"]
+    assert outputs["optimum"]["predicted"] == pytest.approx(TARGET_N, rel=0.01)
+    calibration = outputs["verification"]["calibration_packings"]
+    assert calibration["relative_error_percent"] < 5.0
+    assert outputs["verification"]["new_packings"]["n"] == 1
+    tension = outputs["validation"][0]
+    assert tension["name"] == "axial tension" and tension["mean"] > 0
+    provenance = report["tables"]["provenance"]
+    assert all(p["engine_version"].startswith("dem_core") and p["fidelity"] == "test"
+               and p["time_step_s"] > 0 for p in provenance)
+    assert len({p["run_id"] for p in provenance}) == status["runs"]["total"]
+
+
+def test_the_cli_writes_the_report_as_html_json_and_csv(campaign, tmp_path, capsys):
+    base, status, _ = campaign
+    for fmt in ("html", "json", "csv"):
+        assert main(["report", str(status["id"]), "--format", fmt, "--url", base,
+                     "--output", str(tmp_path)]) == 0
+    content = json.loads((tmp_path / "report.json").read_text())
+    anova = pd.read_csv(tmp_path / "box_behnken_anova.csv")
+    assert list(anova["source"]) == [r["source"] for r in
+                                     content["outputs"]["box_behnken"]["analysis"]["anova"]]
+    assert "<img" in (tmp_path / "report.html").read_text()
+
+
+def _browser_or_skip():
+    if os.path.exists(CHROMIUM) and os.path.exists(CHROMEDRIVER):
+        return
+    message = "Debian chromium and chromium-driver are not installed"
+    if os.environ.get("BONDCAL_REQUIRE_BROWSER"):
+        pytest.fail(message)
+    pytest.skip(message)
+
+
+def test_the_html_report_renders_in_headless_chromium(campaign, tmp_path):
+    _browser_or_skip()
+    from selenium import webdriver
+
+    base, status, _ = campaign
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in ("--headless", "--no-sandbox", "--disable-gpu",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run", "--window-size=1200,900",
+                 f"--user-data-dir={tmp_path / 'profile'}"):
+        options.add_argument(flag)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=webdriver.ChromeService(executable_path=CHROMEDRIVER),
+                              options=options)
+    try:
+        driver.get(f"{base}/api/v1/campaigns/{status['id']}/report?format=html")
+        images = driver.execute_script(
+            "return Array.from(document.images).map(i => [i.alt, i.complete, i.naturalWidth])")
+        errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+        driver.save_screenshot(str(tmp_path / "report.png"))
+        external = driver.execute_script(
+            "return Array.from(document.querySelectorAll('[src],[href]'))"
+            ".map(e => e.getAttribute('src') || e.getAttribute('href'))"
+            ".filter(u => !u.startsWith('data:') && !u.startsWith('#'))")
+    finally:
+        driver.quit()
+    alts = [alt for alt, _, _ in images]
+    assert {"Pareto chart of |t| with the t and Bonferroni limits",
+            "Predicted against actual",
+            "Force–displacement curves of the verification runs"} <= set(alts)
+    assert any(alt.startswith("Response surface: ") for alt in alts)
+    assert all(complete and width > 0 for _, complete, width in images), images
+    assert errors == []
+    assert external == []
+    assert (tmp_path / "report.png").stat().st_size > 10_000
+
+
+def test_bondcal_calibrate_runs_a_campaign_file_end_to_end(tmp_path):
+    """The CLI path on the stand-in surface (fast): file → study → campaign → reports."""
+    import yaml
+
+    from tests.service.workflows.test_calibration import CAMPAIGN, STUDY
+
+    path = tmp_path / "campaign.yaml"
+    path.write_text(yaml.safe_dump({"study": STUDY, "campaign": CAMPAIGN}))
+    process, base = start_server(tmp_path, "--simulator", "tests.service.standin:"
+                                                          "campaign_surface")
+    try:
+        done = subprocess.run([sys.executable, "-m", "service.cli", "calibrate", str(path),
+                               "--url", base, "--output", str(tmp_path / "out")],
+                              capture_output=True, text=True, timeout=300)
+    finally:
+        os.killpg(process.pid, signal.SIGTERM)
+        process.wait(30)
+    assert done.returncode == 0, done.stderr
+    assert "calibration packings: mean" in done.stdout
+    written = {p.name for p in Path(tmp_path / "out").iterdir()}
+    assert {"report.html", "report.json", "verification.csv", "provenance.csv"} <= written
+    shutil.rmtree(tmp_path / "out")

@@ -1,0 +1,201 @@
+"""The discrepancy workflow through the real HTTP API, on the closed-form stand-in stem:
+every stage, the report, the command line, and bad requests refused naming the field."""
+
+import json
+import math
+
+import httpx
+import numpy as np
+import pytest
+
+from service.cli.main import main
+from service.workflows.discrepancy import CATALOGUE, EffectParameter
+from tests.service.server import start_server
+from tests.service.workflows.test_calibration import stop, wait_campaign
+
+SURFACE = "tests.service.standin:discrepancy_surface"
+STUDY = {"name": "stand-in stem", "factors": [{"name": "A", "low": 5e10, "high": 2e11}],
+         "specimen": {"fidelity": "test"}, "rig": {"kind": "three-point-bending"}}
+CONDITIONS = [
+    {"name": "bending", "rig": {"kind": "three-point-bending"}},
+    {"name": "compression", "rig": {"kind": "compression"}},
+    {"name": "tension", "rig": {"kind": "tension"}},
+    {"name": "tension-fast", "rig": {"kind": "tension", "loading_speed_m_s": 0.8}},
+    {"name": "bending-mc40", "rig": {"kind": "three-point-bending"},
+     "effects": {"moisture.content_percent": 40.0}},
+    {"name": "bending-mc60", "rig": {"kind": "three-point-bending"},
+     "effects": {"moisture.content_percent": 60.0}},
+]
+
+
+def measured(hidden: dict, seed: int = 0, cv: float = 0.02) -> list[dict]:
+    """Stand-in 'measurements': the closed form with ``hidden`` effects, plus noise."""
+    from service.runner.simulation import SimulationRequest
+    from tests.service.standin import discrepancy_surface
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for condition in CONDITIONS:
+        study = {"rig": condition["rig"],
+                 "material": {"effects": condition.get("effects", {})}}
+        truth = discrepancy_surface(SimulationRequest(0, 1, {}, {"A": 1e11, **hidden}, 0,
+                                                      study), lambda f: None).responses
+        rows = [{k: v * (1 + cv * rng.standard_normal()) for k, v in truth.items()}
+                for _ in range(4)]
+        out.append({**condition, "replicates": rows})
+    return out
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory):
+    process, base = start_server(tmp_path_factory.mktemp("discrepancy"), "--simulator",
+                                 SURFACE)
+    study = httpx.post(f"{base}/api/v1/studies", json=STUDY).json()
+    yield base, study["id"]
+    stop(process)
+
+
+def test_a_hidden_moisture_effect_is_named_calibrated_and_the_gap_shrinks(service):
+    base, study_id = service
+    body = {"model": {"parameters": {"A": 1e11}},
+            "measurements": measured({"moisture.softening_per_percent": 0.012})}
+    created = httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies", json=body)
+    assert created.status_code == 201, created.text
+    campaign = wait_campaign(base, created.json()["id"], lambda c: c["state"] != "running")
+    assert campaign["state"] == "succeeded", campaign["error"]
+    report = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}/report").json()
+    outputs = report["outputs"]
+    assert outputs["discrepancy"]["named"] == "moisture"
+    (parameter,) = outputs["calibration"]["parameters"]
+    assert parameter["ci95_low"] < 0.012 < parameter["ci95_high"]
+    assert outputs["after"]["gap_reduction"] > 0.8
+    # one refinement round around the first optimum, at half the width
+    assert [r["half_width"] for r in outputs["calibration_rounds"]] == [1.0, 0.5]
+    assert {"residuals_before", "candidates", "effect_parameters", "residuals_after",
+            "gap"} <= set(report["tables"])
+    page = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}/report",
+                     params={"format": "html"}).text
+    assert "Where the model disagrees" in page and "The gap before and after" in page
+    assert page.count("data:image/svg+xml;base64,") == 1
+    gap = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}/report",
+                    params={"format": "csv", "table": "gap"}).text
+    assert gap.splitlines()[0] == "condition,feature,residual_before,residual_after,residual_se"
+    assert len(gap.splitlines()) == 1 + 4 * len(CONDITIONS)
+
+
+def test_measurements_that_agree_with_the_model_are_a_null_finding(service):
+    base, study_id = service
+    body = {"model": {"parameters": {"A": 1e11}}, "measurements": measured({}, seed=3)}
+    created = httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies", json=body)
+    campaign = wait_campaign(base, created.json()["id"], lambda c: c["state"] != "running")
+    assert campaign["state"] == "succeeded" and campaign["stage"] == "done"
+    found = campaign["outputs"]["discrepancy"]
+    assert found["named"] is None and found["significant"] == 0
+    assert found["finding"].startswith("no significant discrepancy")
+    assert "calibration" not in campaign["outputs"]
+
+
+def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_path, capsys):
+    base, study_id = service
+    path = tmp_path / "measurements.json"
+    path.write_text(json.dumps({"model": {"parameters": {"A": 1e11}},
+                                "measurements": measured({"interface.strength_ratio": 0.5}),
+                                "candidates": ["interface", "moisture", "strength_scatter"]}))
+    code = main(["discrepancy", str(study_id), str(path), "--url", base,
+                 "--output", str(tmp_path / "out")])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    assert "most likely missing effect is interface" in printed
+    assert "interface.strength_ratio = " in printed
+    assert (tmp_path / "out" / "report.html").exists()
+    assert (tmp_path / "out" / "gap.csv").exists()
+
+
+@pytest.mark.parametrize("change, field", [
+    ({"candidates": ["gravity"]}, "candidates"),
+    ({"add": "gravity"}, "add"),
+    ({"retune": ["B"]}, "retune"),
+    ({"model": {"parameters": {"B": 1.0}}}, "model.parameters"),
+    ({"measurements": [{"name": "x", "replicates": []}]}, "measurements[0]"),
+    ({"measurements": [{"name": "x", "replicates": [{"peak_force": 1.0}]}]},
+     "measurements[0].replicates[0].peak_force"),
+    ({"measurements": [{"name": "x", "effects": {"moisture.content": 40.0},
+                        "replicates": [{"peak_force_n": 1.0}]}]}, "conditions[0].effects"),
+    ({"model": {"campaign_id": 999}}, "campaign 999"),
+    ({"measurements": [{"name": "x", "rig": {"kind": "tension", "speed": 1.0},
+                        "replicates": [{"peak_force_n": 1.0}, {"peak_force_n": 1.1}]}]},
+     "conditions[0].rig.speed"),
+    ({"measurements": [{"name": "x", "effects": {"interface.strength_ratio": 0.5},
+                        "replicates": [{"peak_force_n": 1.0}, {"peak_force_n": 1.1}]}]},
+     "conditions[0].effects.interface.strength_ratio"),
+    ({"measurements": [{"name": "x", "replicates": [{"peak_force_n": 600.0},
+                                                    {"peak_force_n": 600.0}]}]},
+     "features: the replicates of peak_force_n do not differ"),
+    ({"features": ["work_to_failure_j"],
+      "measurements": [{"name": "x", "replicates": [{"peak_force_n": 1.0},
+                                                    {"peak_force_n": 1.1}]}]}, "features"),
+])
+def test_a_bad_analysis_is_refused_naming_the_field_and_nothing_is_written(service, change,
+                                                                           field):
+    base, study_id = service
+    before = httpx.get(f"{base}/api/v1/campaigns").json()["items"]
+    body = {"model": {"parameters": {"A": 1e11}}, "measurements": measured({})} | change
+    response = httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies", json=body)
+    assert response.status_code in (404, 422), response.text
+    assert field in response.json()["detail"]
+    assert httpx.get(f"{base}/api/v1/campaigns").json()["items"] == before
+
+
+def test_effect_parameters_code_their_range_with_off_at_minus_one():
+    scatter = CATALOGUE["strength_scatter"].parameters[0]
+    assert scatter.to_actual(-1.0) == 0.0          # m = 0: dem_core's "no scatter"
+    assert scatter.to_actual(1.0) == pytest.approx(2.0)
+    assert scatter.to_actual(0.0) == pytest.approx(4.0)
+    assert scatter.to_coded(5.0) == pytest.approx(-0.2)
+    ratio = EffectParameter("interface.strength_ratio", 1.0, 0.1)
+    assert ratio.to_actual(0.0) == pytest.approx(0.55)
+    assert math.isclose(ratio.to_coded(ratio.to_actual(0.3)), 0.3)
+    viscous = CATALOGUE["viscous_damping"].parameters[0]
+    assert viscous.dem_names == ("viscous_damping.normal_ratio",
+                                 "viscous_damping.shear_ratio")
+
+
+def test_a_measured_curve_is_read_as_the_four_features():
+    from service.workflows.discrepancy import measured_replicates
+
+    d = [*np.linspace(0, 0.002, 21).tolist(), 0.0021, 0.0022]
+    f = [*(5e5 * x for x in d[:21]), 400.0, 100.0]  # linear to 1000 N at 2 mm, then fails
+    (features,) = measured_replicates({"curves": [{"displacement_m": d, "force_n": f}]},
+                                      "measurements[0]")
+    assert features["peak_force_n"] == pytest.approx(1000.0)
+    assert features["displacement_at_peak_m"] == pytest.approx(0.002)
+    assert features["initial_stiffness_n_per_m"] == pytest.approx(5e5)
+    assert features["work_to_failure_j"] == pytest.approx(0.5 * 1000.0 * 0.002)
+
+
+def test_asked_to_retune_a_bond_parameter_it_calibrates_both_with_intervals():
+    from service.api.schemas import DiscrepancyIn
+    from service.workflows.discrepancy import Discrepancy, discrepancy_settings
+    from service.workflows.driver import LocalRunner, run_locally
+
+    study = {"id": 1, **STUDY, "factors": [{**STUDY["factors"][0], "scale": "linear",
+                                            "unit": ""}], "material": {}}
+    hidden = {"moisture.softening_per_percent": 0.012}
+    data = measured(hidden, seed=1, cv=0.01)
+    for condition in data:  # the true bond scale is 5 % above the calibrated one
+        condition["replicates"] = [{k: v * (1.05 if k in ("peak_force_n", "work_to_failure_j",
+                                                          "initial_stiffness_n_per_m")
+                                            else 1.0) for k, v in r.items()}
+                                   for r in condition["replicates"]]
+    body = DiscrepancyIn(model={"parameters": {"A": 1e11}}, measurements=data,
+                         add="moisture", retune=["A"]).model_dump()
+    settings = discrepancy_settings(body, study, {"A": 1e11})
+    with LocalRunner(SURFACE, workers=1) as runner:
+        campaign = run_locally(Discrepancy(), study, settings, runner)
+    assert campaign["state"] == "succeeded", campaign["error"]
+    rows = {r["parameter"]: r for r in campaign["outputs"]["calibration"]["parameters"]}
+    assert rows["A"]["ci95_low"] < 1.05e11 < rows["A"]["ci95_high"]
+    assert rows["A"]["value"] == pytest.approx(1.05e11, rel=0.01)
+    moisture = rows["moisture.softening_per_percent"]
+    assert moisture["ci95_low"] < 0.012 < moisture["ci95_high"]
+    assert campaign["outputs"]["after"]["gap_reduction"] > 0.8

@@ -1,0 +1,80 @@
+"""The discrepancy workflow on DEM data with a hidden effect (test fidelity).
+
+Every analysis shares one memoising local runner, so the calibrated model's runs and the
+candidates' signatures are simulated once for the whole module.
+"""
+
+import numpy as np
+import pytest
+
+from benchmarks.synthetic import CONDITIONS, HIDDEN, analyse_synthetic
+from service.workflows.discrepancy import FEATURES
+from service.workflows.driver import LocalRunner
+
+SIMULATOR = "service.runner.dem_simulator:simulate"
+
+
+@pytest.fixture(scope="module")
+def runner():
+    with LocalRunner(SIMULATOR, workers=2) as local:
+        yield local
+
+
+def analyse(runner, hidden, noise_seed=0, conditions=CONDITIONS, **options):
+    campaign, truth = analyse_synthetic(runner, hidden, noise_seed, conditions, **options)
+    assert campaign["state"] == "succeeded", campaign["error"]
+    return campaign["outputs"], truth
+
+
+@pytest.mark.parametrize("effect", ["interface", "viscous_damping", "strength_scatter",
+                                    "moisture"])
+def test_a_hidden_effect_is_named_and_adding_it_closes_the_gap(runner, effect):
+    outputs, _ = analyse(runner, HIDDEN[effect])
+    found = outputs["discrepancy"]
+    # the premise: the hidden effect moves some measurement by 10–20 % or more
+    moved = [abs(r["measured_mean"] / r["predicted"] - 1) for r in found["residuals"]]
+    assert max(moved) > 0.10
+    assert found["named"] == effect, found["finding"]
+    assert outputs["calibration"]["effect"] == effect
+    assert outputs["after"]["gap_reduction"] >= 0.60, outputs["after"]
+    assert outputs["after"]["weighted_rms"] < found["weighted_rms"]
+
+
+def test_without_a_hidden_effect_nothing_is_named_in_nine_of_ten_noise_seeds(runner):
+    named = []
+    for seed in range(10):
+        outputs, _ = analyse(runner, {}, noise_seed=100 + seed)
+        found = outputs["discrepancy"]
+        named.append(found["named"] or found["indistinguishable"] or None)
+        assert "calibration" not in outputs or found["named"]
+    assert sum(n is None for n in named) >= 9, named
+
+
+def test_effects_one_measurement_cannot_separate_are_reported_and_a_separating_one_named(
+        runner):
+    # one peak force of a wet specimen in bending: a softening with moisture and a weaker
+    # skin–core interface both lower it
+    wet = [{"name": "bending-mc60", "rig": {"kind": "three-point-bending"},
+            "effects": {"moisture.content_percent": 60.0}}]
+    others = [{"name": "bending-mc40", "rig": {"kind": "three-point-bending"},
+               "effects": {"moisture.content_percent": 40.0}},
+              {"name": "compression", "rig": {"kind": "compression"}}]
+    outputs, _ = analyse(runner, HIDDEN["moisture"], conditions=wet,
+                         features=["peak_force_n"], extra_conditions=others)
+    found = outputs["discrepancy"]
+    assert found["named"] is None, found["finding"]
+    assert {"moisture", "interface"} <= set(found["indistinguishable"])
+    assert "calibration" not in outputs
+    best = found["separating"][0]
+    assert best["separation"] > 3
+    assert "cannot tell them apart" in found["finding"]
+    assert f"measuring {best['feature']} in {best['condition']}" in found["finding"]
+
+
+def test_the_calibrated_effect_parameter_brackets_the_hidden_value(runner):
+    outputs, _ = analyse(runner, HIDDEN["moisture"])
+    (row,) = outputs["calibration"]["parameters"]
+    assert row["ci95_low"] < HIDDEN["moisture"]["moisture.softening_per_percent"] < \
+        row["ci95_high"]
+    assert set(FEATURES) >= {r["feature"] for r in outputs["after"]["residuals"]}
+    assert np.isfinite(outputs["after"]["weighted_rms"])
