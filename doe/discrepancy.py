@@ -45,11 +45,28 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from scipy import optimize, stats
-from statsmodels.stats.multitest import multipletests
 
 from doe.errors import DoeError
 from doe.surface import ResponseSurface
 from doe.terms import model_matrix, model_terms
+
+
+def holm(p_values, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """Holm's step-down test: which of ``p_values`` are rejected at family level ``alpha``,
+    and their adjusted p-values (the arithmetic of statsmodels' ``multipletests``, which
+    runs a full garbage collection on every call)."""
+    p = np.asarray(p_values, dtype=float)
+    order = np.argsort(p)
+    ranked = p[order]
+    steps = np.arange(len(p), 0, -1)
+    kept = ranked > alpha / steps
+    first_kept = np.flatnonzero(kept)[0] if kept.any() else len(p)
+    kept[first_kept:] = True
+    adjusted = np.minimum(np.maximum.accumulate(ranked * steps), 1.0)
+    reject, p_adjusted = np.empty(len(p), dtype=bool), np.empty(len(p))
+    reject[order], p_adjusted[order] = ~kept, adjusted
+    return reject, p_adjusted
+
 
 RESIDUAL_COLUMNS = ("condition", "feature", "n", "measured_mean", "measured_se", "predicted",
                     "predicted_se", "residual", "residual_se", "t", "df", "p_value",
@@ -108,7 +125,7 @@ def residual_table(replicates: Mapping[tuple[str, str], Sequence[float]],
                      "residual": float(residual), "residual_se": float(se), "t": float(t),
                      "df": float(df), "p_value": float(2 * stats.t.sf(abs(t), df))})
     table = pd.DataFrame(rows, columns=RESIDUAL_COLUMNS[:-2])
-    reject, adjusted, _, _ = multipletests(table["p_value"], alpha=alpha, method="holm")
+    reject, adjusted = holm(table["p_value"], alpha)
     table["p_adjusted"] = adjusted
     table["significant"] = reject
     return table
@@ -211,7 +228,7 @@ def rank_candidates(residual, se, signatures: Mapping[str, tuple], df_error: flo
         raise DoeError("rank_candidates needs at least one candidate")
     fits = [fit_signature(name, residual, se, sig, bounds, df_error, names)
             for name, (sig, bounds, names) in signatures.items()]
-    _, adjusted, _, _ = multipletests([f.p_value for f in fits], alpha=alpha, method="holm")
+    _, adjusted = holm([f.p_value for f in fits], alpha)
     rss_null = fits[0].rss_null
     table = pd.DataFrame([{**{k: v for k, v in f.as_dict().items()
                               if k not in ("parameters", "beta", "df")},

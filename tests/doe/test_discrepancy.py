@@ -8,6 +8,7 @@ from scipy import stats
 from doe.discrepancy import (
     fit_parameters,
     fit_signature,
+    holm,
     pooled_cv,
     rank_candidates,
     residual_table,
@@ -24,6 +25,21 @@ def test_the_pooled_cv_weights_each_point_by_its_degrees_of_freedom():
     expected = np.sqrt((2 * 0.1**2 + 1 * (np.std([18, 22], ddof=1) / 20) ** 2) / 3)
     assert cv["f"] == (pytest.approx(expected), 3)
     assert cv["g"] == (0.0, 1)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_holm_decides_and_adjusts_as_statsmodels_does(seed):
+    from statsmodels.stats.multitest import multipletests
+
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(0, 0.3, size=rng.integers(1, 12))
+    p[rng.random(p.size) < 0.3] = p[0]  # ties
+    p[rng.random(p.size) < 0.1] = rng.choice([0.0, 1.0])
+    for alpha in (0.01, 0.05, 0.2):
+        reject, adjusted = holm(p, alpha)
+        expected_reject, expected_adjusted, _, _ = multipletests(p, alpha=alpha, method="holm")
+        assert np.array_equal(reject, expected_reject)
+        assert np.array_equal(adjusted, expected_adjusted)
 
 
 def test_residuals_have_t_tests_and_holm_adjusted_p_values():
