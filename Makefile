@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench serve clean
+.PHONY: demo test test-fast lint bench serve clean
 
 # Runtime dependencies at the versions of docker/requirements.lock: the tests run on what
 # the image ships.
@@ -22,8 +22,15 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
+# The whole suite, one test module per worker process, as many workers as cores.
+PARALLEL := -n auto --dist loadfile
+
 test: $(STAMP) lint
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(PARALLEL)
+
+# All but the tests marked slow, of one area if given: make test-fast AREA=tests/doe
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest $(PARALLEL) -m "not slow" $(AREA)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.run

@@ -1,9 +1,14 @@
-"""Shared test helpers: paths to reference data and comparison to printed precision."""
+"""Shared test helpers: paths to reference data and comparison to printed precision, the
+databases, and dem_core's kernels compiled once for the whole run."""
 
 from __future__ import annotations
 
 import math
 import os
+import shutil
+import subprocess
+import sys
+import tempfile
 import uuid
 from decimal import Decimal
 from pathlib import Path
@@ -14,6 +19,37 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SEED = ROOT / "service" / "seed_paper"
 REFERENCE_DATA = ROOT / "tests" / "doe" / "data"
+EMBEDDED_WORKERS = ("0", "1")  # the Dask worker names of the test servers' pools
+WARM_UP = "from dem_core.simulate import warm_up; warm_up()"
+
+
+def pytest_configure(config):
+    """Compile dem_core's kernels once, before any test or xdist worker starts, into the
+    numba cache that every test process, pool process and Dask worker then only reads.
+
+    The cache is ``$BONDCAL_NUMBA_CACHE/tests`` (default ``~/.cache/bondcal/numba/tests``):
+    ``kernels/`` for the test processes and their children (``NUMBA_CACHE_DIR``),
+    ``workers/<name>/`` copies of it for the embedded Dask workers.  The warm-up packs a
+    specimen of its own, so that the packing kernels are compiled too.
+    """
+    if hasattr(config, "workerinput"):
+        return
+    root = Path(os.environ.get("BONDCAL_NUMBA_CACHE",
+                               Path.home() / ".cache" / "bondcal" / "numba")) / "tests"
+    kernels = Path(os.environ.setdefault("NUMBA_CACHE_DIR", str(root / "kernels")))
+    with tempfile.TemporaryDirectory() as packings:
+        subprocess.run([sys.executable, "-c", WARM_UP], check=True, timeout=900,
+                       env={**os.environ, "BONDCAL_SPECIMEN_CACHE": packings})
+    for name in EMBEDDED_WORKERS:
+        shutil.copytree(kernels, root / "workers" / name, dirs_exist_ok=True)
+    os.environ["BONDCAL_NUMBA_CACHE"] = str(root / "workers")
+
+
+def pytest_collection_modifyitems(items):
+    """Modules with a test marked ``slow`` first (each keeping its order), so that parallel
+    workers start on them and finish together."""
+    slow = {item.module.__name__ for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.module.__name__ not in slow)
 
 
 def printed_tolerance(printed: str) -> float:

@@ -98,6 +98,7 @@ print(json.dumps([seconds, warm_ups]))
 """
 
 
+@pytest.mark.slow
 def test_a_process_s_first_run_reports_its_kernel_compilation_as_warm_up(tmp_path):
     # A cold numba cache, as a fresh worker has: the first run compiles every kernel.
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}

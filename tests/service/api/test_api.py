@@ -192,6 +192,7 @@ def test_bearer_token_guards_everything_but_health(tmp_path):
         process.wait(timeout=30)
 
 
+@pytest.mark.slow
 def test_kill_9_of_the_service_then_restart_resumes_without_losing_or_duplicating(tmp_path):
     import signal
 
@@ -257,12 +258,14 @@ def test_scale_out_to_a_dask_scheduler_and_two_workers_on_loopback(tmp_path):
     assert len(pids) == 2, "both dask workers ran simulations"
 
 
+@pytest.mark.slow
 def test_eight_clients_for_30_seconds_get_no_5xx_and_no_locked_database(server):
     import threading
 
     stop_at = time.monotonic() + 30
     statuses: list[int] = []
     failures: list[str] = []
+    simulated: list[int] = []
     lock = threading.Lock()
 
     def client(index: int) -> None:
@@ -279,6 +282,8 @@ def test_eight_clients_for_30_seconds_get_no_5xx_and_no_locked_database(server):
                             http.get(f"/api/v1/designs/{design_id}/runs"),
                             http.get("/api/v1/studies", params={"limit": 5})]
                 with lock:
+                    if n % 2 and design_id:
+                        simulated.append(design_id)
                     statuses.extend(r.status_code for r in replies)
                     failures.extend(r.text for r in replies
                                     if r.status_code >= 500 or "locked" in r.text)
@@ -288,6 +293,8 @@ def test_eight_clients_for_30_seconds_get_no_5xx_and_no_locked_database(server):
         t.start()
     for t in threads:
         t.join(timeout=120)
+    for design_id in simulated:  # the backlog would hold up the next tests on this server
+        httpx.post(f"{server}/api/v1/designs/{design_id}/cancel")
     assert len(statuses) > 100
     assert failures == []
     assert set(statuses) <= {200, 201}

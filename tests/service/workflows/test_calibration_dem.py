@@ -18,6 +18,8 @@ from service.cli.demo import SEED_DATA
 from service.cli.main import main
 from tests.service.server import start_server
 
+pytestmark = pytest.mark.slow  # DEM campaigns: minutes
+
 TARGET_N = 450.0
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 

@@ -11,6 +11,8 @@ from benchmarks.synthetic import CONDITIONS, HIDDEN, analyse_synthetic
 from service.workflows.discrepancy import FEATURES
 from service.workflows.driver import LocalRunner
 
+pytestmark = pytest.mark.slow  # DEM campaigns: minutes
+
 SIMULATOR = "service.runner.dem_simulator:simulate"
 
 
