@@ -40,7 +40,7 @@ def test_watch_follows_a_design_to_completion_with_a_progress_bar(server):
     slow = {**STUDY, "factors": [*STUDY["factors"], {"name": "delay_s", "low": 0, "high": 1}]}
     study_id = new_study(server, slow, "watch")
     design_id = httpx.post(f"{server}/api/v1/studies/{study_id}/designs", json={
-        "kind": "box-behnken", "factors": ["A", "B", "C"], "hold": {"delay_s": 0.5}}
+        "kind": "box-behnken", "factors": ["A", "B", "C"], "hold": {"delay_s": 1.0}}
     ).json()["id"]
     result = bondcal(server, "watch", design_id, "--json")
     assert result.returncode == 0, result.stderr
