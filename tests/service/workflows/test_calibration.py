@@ -39,15 +39,22 @@ def stop(process):
     process.wait(30)
 
 
-@pytest.fixture
-def service(tmp_path):
-    process, base = start_server(tmp_path, "--simulator", SURFACE)
+@pytest.fixture(scope="module")
+def service(tmp_path_factory):
+    """One server for the tests that each work in a study of their own (see new_study)."""
+    process, base = start_server(tmp_path_factory.mktemp("campaigns"), "--simulator", SURFACE)
     yield base
     stop(process)
 
 
-def test_a_campaign_runs_every_stage_and_hits_the_target(service):
-    study = httpx.post(f"{service}/api/v1/studies", json=STUDY).json()
+def new_study(base, request, **fields) -> dict:
+    """A study like STUDY, named after the test (study names are unique on a server)."""
+    body = {**STUDY, "name": f"{STUDY['name']}: {request.node.name}", **fields}
+    return httpx.post(f"{base}/api/v1/studies", json=body).json()
+
+
+def test_a_campaign_runs_every_stage_and_hits_the_target(service, request):
+    study = new_study(service, request)
     created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=CAMPAIGN)
     assert created.status_code == 201, created.text
     campaign = wait_campaign(service, created.json()["id"],
@@ -89,8 +96,8 @@ def test_a_campaign_runs_every_stage_and_hits_the_target(service):
     ({"specimens": 0}, "specimens"),
     ({"ascent": {"hold": {"Q": 1.0}}}, "factors"),
 ])
-def test_a_bad_campaign_is_refused_naming_the_field(service, body, field):
-    study = httpx.post(f"{service}/api/v1/studies", json=STUDY).json()
+def test_a_bad_campaign_is_refused_naming_the_field(service, request, body, field):
+    study = new_study(service, request)
     before = httpx.get(f"{service}/api/v1/campaigns").json()["items"]
     reply = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns",
                        json={"response": "Fb_N", **body})
@@ -138,8 +145,8 @@ def test_a_campaign_survives_a_killed_service_without_duplicate_runs(database, t
     db.dispose()
 
 
-def test_the_first_order_path_follows_the_screening_gradient(service):
-    study = httpx.post(f"{service}/api/v1/studies", json=STUDY).json()
+def test_the_first_order_path_follows_the_screening_gradient(service, request):
+    study = new_study(service, request)
     body = {**CAMPAIGN, "ascent": {"method": "first-order", "step_coded": 0.4}}
     created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=body)
     campaign = wait_campaign(service, created.json()["id"], lambda c: c["state"] != "running")
@@ -158,9 +165,9 @@ def test_the_first_order_path_follows_the_screening_gradient(service):
     assert abs(outputs["verification"]["calibration_packings"]["mean"] - 470) < 0.05 * 470
 
 
-def test_a_study_with_malformed_validation_tests_is_refused(service):
-    study = httpx.post(f"{service}/api/v1/studies", json={
-        **STUDY, "measured": {"Fb_N": 470.0, "validation": [{"name": "tension"}]}}).json()
+def test_a_study_with_malformed_validation_tests_is_refused(service, request):
+    study = new_study(service, request,
+                      measured={"Fb_N": 470.0, "validation": [{"name": "tension"}]})
     reply = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns",
                        json={"response": "Fb_N"})
     assert reply.status_code == 422
