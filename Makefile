@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench serve clean
+.PHONY: demo test test-fast lint bench serve clean
 
 # Runtime dependencies at the versions of docker/requirements.lock: the tests run on what
 # the image ships.
@@ -22,15 +22,22 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
+# The whole suite, one test module per worker process, as many workers as cores.
+PARALLEL := -n auto --dist loadfile
+
 test: $(STAMP) lint
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(PARALLEL)
+
+# All but the tests marked slow, of one area if given: make test-fast AREA=tests/doe
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest $(PARALLEL) -m "not slow" $(AREA)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.run
 	$(BIN)/python -m benchmarks.service
 	$(BIN)/python -m benchmarks.cluster
 	$(BIN)/python -m benchmarks.discrepancy
-	$(BIN)/python -m service.cli bench dem
+	$(BIN)/python -m benchmarks.dem
 
 serve: $(STAMP)
 	$(BIN)/bondcal serve
