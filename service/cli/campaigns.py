@@ -251,9 +251,7 @@ def cmd_calibrate(client, args) -> int:
     output = Path(args.output) if args.output else None
     campaign, report = calibrate(client, args.file, output, args.interval)
     print_summary(report)
-    if output is not None:
-        print(f"reports written to {output.resolve()}")
-    return 0 if campaign["state"] == "succeeded" else 1
+    return _finished(campaign, output)
 
 
 @client_command
@@ -262,6 +260,11 @@ def cmd_discrepancy(client, args) -> int:
     output = Path(args.output) if args.output else None
     campaign, report = discrepancy(client, args.study_id, args.file, output, args.interval)
     print_discrepancy(report)
+    return _finished(campaign, output)
+
+
+def _finished(campaign: dict, output: Path | None) -> int:
+    """Say where the reports went; exit status 0 if the campaign succeeded, else 1."""
     if output is not None:
         print(f"reports written to {output.resolve()}")
     return 0 if campaign["state"] == "succeeded" else 1

@@ -145,10 +145,6 @@ STEPS_PER_CONTACT = 1000
 MICRO_SLIP_BETA = 0.05
 
 
-def hertz_contact_s(mass, estar, rstar, speed):
-    return hertz(mass, estar, rstar, speed)[2]
-
-
 def impact_on_plane(material, radius, normal_speed, tangential_speed, spin, law):
     """Rebound of a sphere thrown onto the plane z = 0 (spin about y; the contact point
     moves at v_x − R ω_y); returns its velocity and spin after it has left the plane."""
@@ -249,8 +245,7 @@ def test_7_opposite_spins_do_not_slip(material, swap):
     youngs, poisson, density = CHUNG["test_7"]["materials"][material]
     radius, speed, sign = 0.1, 0.2, (-1 if swap else 1)
     mass = density * 4 / 3 * math.pi * radius**3
-    contact_s = hertz_contact_s(mass / 2, youngs / (2 * (1 - poisson**2)), radius / 2,
-                                2 * speed)
+    contact_s = hertz(mass / 2, youngs / (2 * (1 - poisson**2)), radius / 2, 2 * speed)[2]
     for spin in CHUNG["test_7"]["spins_rad_s"]:
         scene = sphere_pair(((youngs, poisson, density), radius), ((youngs, poisson, density),
                             radius), [[speed, 0, 0], [-speed, 0, 0]],
@@ -271,7 +266,7 @@ def test_8_spinning_sphere_on_a_heavy_stiff_sphere_matches_the_paper():
     radius, big, vn, mu, e = 0.1, 0.5, 0.2, 0.4, 0.5
     mass = density * 4 / 3 * math.pi * radius**3
     estar = 1 / ((1 - poisson**2) / youngs + (1 - poisson**2) / heavy[0])
-    contact_s = hertz_contact_s(mass, estar, radius * big / (radius + big), vn)
+    contact_s = hertz(mass, estar, radius * big / (radius + big), vn)[2]
     for x, reference in CHUNG["test_8"]["beta_curve_case_a"]:
         contact_speed = 3.5 * mu * (1 + e) * vn / x
         # The small sphere's contact point (at +R x̂) moves at R ω_y along −z.
