@@ -206,10 +206,17 @@ def run_simulation(spec: RunSpec, progress: Callable[[float], None] | None = Non
         speed = spec.rig.loading_speed_m_s
     else:
         speed = spec.rig.first_speed_m_s or run_control.FIRST_SPEED_M_S[spec.rig.kind]
-    attempts = 0
+    attempts, reported = 0, [0.0]
+
+    def monotone(fraction: float) -> None:
+        """A rerun restarts its travel; the progress reported never goes back."""
+        if progress is not None and fraction > reported[0]:
+            reported[0] = fraction
+            progress(fraction)
+
     while True:
         attempts += 1
-        result = _load(spec, speed, progress)
+        result = _load(spec, speed, monotone)
         diagnostics = result.diagnostics
         outcome = run_control.assess(speed, automatic,
                                      result.responses["displacement_at_peak_m"],
@@ -269,8 +276,7 @@ def _load(spec: RunSpec, speed_m_s: float, progress) -> RunResult:
             curve[f"broken_{pair}"].append(count)
         if force > peak:
             peak, peak_at = force, travel
-        if progress is not None:
-            progress(scene.step / total_steps)
+        progress(scene.step / total_steps)
         has_failed = failure.failed(curve["force_n"], sum(broken.values()),
                                     rig.failure_drop_fraction)
         if has_failed and travel >= peak_at + rig.stop_after_peak_m:

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -155,6 +156,41 @@ def box_behnken(factors: int | Sequence[str], center_points: int = 3,
     matrix = np.vstack([edges, np.zeros((center_points, k))])
     return Design("box-behnken", tuple(names), _frame(_replicate(matrix, replicates), names),
                   parameters={"center_points": center_points, "replicates": replicates})
+
+
+def box_behnken_blocks(factors: int | Sequence[str], n_blocks: int) -> Design:
+    """A Box–Behnken design in ``n_blocks`` orthogonal blocks, one centre point per block.
+
+    The edge points come in groups (the rows that move the same factors); the groups are
+    shared out so that every block holds as many runs as the others and moves each factor
+    as often, which makes the block effects orthogonal to every term of the quadratic model
+    (Box and Behnken 1960, Table 2: four factors in three blocks, five in two). The column
+    ``block`` (1..n_blocks) labels the runs; raises DoeError when no such split exists.
+    """
+    names = _names(factors)
+    k = len(names)
+    if k not in BOX_BEHNKEN_FACTOR_COUNTS:
+        raise DoeError(f"Box–Behnken designs are built for 3 to 7 factors, not {k}")
+    edges = pydoe.bbdesign(k, center=0)
+    keys = [tuple(np.flatnonzero(row)) for row in edges]
+    groups = list(dict.fromkeys(keys))
+    sizes = np.array([keys.count(g) for g in groups])
+    moves = np.array([[keys.count(g) * (j in g) for j in range(k)] for g in groups])
+    for assignment in itertools.product(range(n_blocks), repeat=len(groups)):
+        labels = np.array(assignment)
+        runs = np.array([sizes[labels == b].sum() for b in range(n_blocks)])
+        moved = np.array([moves[labels == b].sum(axis=0) for b in range(n_blocks)])
+        if assignment[0] == 0 and np.all(runs == runs[0]) and np.all(moved == moved[0]):
+            break
+    else:
+        raise DoeError(f"a {k}-factor Box–Behnken design has no split into {n_blocks} "
+                       "orthogonal blocks")
+    block_of_group = dict(zip(groups, labels, strict=True))
+    matrix = np.vstack([edges, np.zeros((n_blocks, k))])
+    frame = _frame(matrix, names)
+    frame["block"] = [int(block_of_group[key]) + 1 for key in keys] + list(range(1, n_blocks + 1))
+    return Design("box-behnken", tuple(names), frame,
+                  parameters={"center_points": n_blocks, "blocks": n_blocks})
 
 
 def central_composite(factors: int | Sequence[str], center_points: tuple[int, int] = (4, 4),

@@ -102,7 +102,8 @@ def fit_model(data: pd.DataFrame, factors: Sequence[str], response: str,
     Design-Expert, and the surface predicts for the average block.  When every
     block holds the same design points (a balanced RCBD) the surface also
     carries the between-block variance (:class:`doe.surface.BlockVariance`) and
-    its intervals cover a new block; otherwise ``between_blocks_note`` says why
+    its intervals cover a new block, and likewise when the blocks are orthogonal to the
+    model (an orthogonally blocked design); otherwise ``between_blocks_note`` says why
     not and the intervals are for a new run in a block already seen.
     """
     factors = tuple(factors)
@@ -128,7 +129,8 @@ def fit_model(data: pd.DataFrame, factors: Sequence[str], response: str,
     statistics = fit_statistics(results, block_ss, len(block_columns))
     between, note = None, None
     if blocks is not None:
-        between, note = _between_blocks(data[blocks], points, block_ss, results)
+        model_columns = [c for c in x.columns if c != INTERCEPT and c not in block_columns]
+        between, note = _between_blocks(data[blocks], x[model_columns], block_ss, results)
     surface = _surface(results, x, factors, terms, block_columns, between)
     level_map = _levels_for(factors, levels)
     actual = (actual_equation(terms, surface.coefficients, level_map)
@@ -142,30 +144,34 @@ def fit_model(data: pd.DataFrame, factors: Sequence[str], response: str,
     )
 
 
-def _between_blocks(labels: pd.Series, points: np.ndarray, block_ss: float, results
+def _between_blocks(labels: pd.Series, terms: pd.DataFrame, block_ss: float, results
                     ) -> tuple[BlockVariance | None, str | None]:
-    """The between-block variance of a balanced RCBD, or why it is not estimated.
+    """The between-block variance when the blocks are orthogonal to the model, or why not.
 
-    Balanced: every block holds the same multiset of design points (so the
-    block means differ only by block effect and error).
+    Orthogonal: every block holds as many runs, and has the same mean of every model term
+    column as the others. A balanced randomized complete block design (every block the same
+    design points) is, and so is an orthogonally blocked design such as
+    :func:`doe.designs.box_behnken_blocks`. Then the block means differ only by block
+    effect and error, and the blocks' sum of squares is the same adjusted or not.
     """
     labels = labels.astype(str).to_numpy()
-    cells: dict[str, list] = {}
-    for label, point in zip(labels, np.round(points, 9), strict=True):
-        cells.setdefault(label, []).append(tuple(point))
-    first, *others = sorted(cells)
-    reference = sorted(cells[first])
-    for other in others:
-        if sorted(cells[other]) != reference:
-            return None, (f"blocks {first!r} and {other!r} do not hold the same design points "
-                          f"({len(cells[first])} and {len(cells[other])} runs): the "
-                          "between-block variance needs a balanced randomized complete block "
-                          "design, so intervals are for a new run in a block already seen")
+    names = sorted(set(labels))
+    sizes = {name: int(np.sum(labels == name)) for name in names}
+    means = {name: terms.to_numpy(float)[labels == name].mean(axis=0) for name in names}
+    first = names[0]
+    scale = np.maximum(np.abs(terms.to_numpy(float)).max(axis=0), 1.0)
+    for other in names[1:]:
+        if sizes[other] != sizes[first] or np.any(
+                np.abs(means[other] - means[first]) > 1e-9 * scale):
+            return None, (f"blocks {first!r} and {other!r} are not orthogonal to the model "
+                          f"({sizes[first]} and {sizes[other]} runs, or different means of "
+                          "its terms): the between-block variance needs a balanced randomized "
+                          "complete block design or an orthogonally blocked one, so intervals "
+                          "are for a new run in a block already seen")
     df_resid = round(results.df_resid)
     if df_resid <= 0:
         return None, "no residual degrees of freedom: the between-block variance is not estimated"
-    n_blocks = len(cells)
-    return BlockVariance(n_blocks, len(reference), block_ss / (n_blocks - 1),
+    return BlockVariance(len(names), sizes[first], block_ss / (len(names) - 1),
                          float(results.ssr / df_resid), df_resid), None
 
 

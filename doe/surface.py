@@ -24,7 +24,8 @@ from doe.terms import INTERCEPT, Term, model_matrix, parse_term
 
 @dataclass(frozen=True)
 class BlockVariance:
-    """Between-block variance of a balanced RCBD by the ANOVA method of moments.
+    """Between-block variance of a balanced RCBD (or of blocks orthogonal to the model) by
+    the ANOVA method of moments.
 
     With b blocks of k runs, E[MS_blocks] = σ²_e + k·σ²_b and E[MS_E] = σ²_e, so
     σ²_b = max(0, (MS_blocks − MS_E)/k), MS_blocks = SS_blocks/(b − 1)

@@ -6,6 +6,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from dem_core.simulate import FIDELITIES
 from doe.analysis import DESIGN_KINDS, MODELS
 
 
@@ -92,7 +93,21 @@ class AnalysisIn(Strict):
     alpha: float = Field(default=0.05, gt=0, lt=1)
 
 
-class ScreeningIn(Strict):
+class StageFidelity(Strict):
+    """A stage's specimen resolution (``fidelity``; the study's when unset), so that a
+    campaign can screen coarse and calibrate fine."""
+
+    fidelity: Literal[tuple(FIDELITIES)] | None = None  # type: ignore[valid-type]
+
+
+class StagePackings(StageFidelity):
+    """A design stage's resolution and how many of the calibration packings (the first
+    ``specimens``; all of them when unset) it runs each point on."""
+
+    specimens: int | None = Field(default=None, ge=1, le=20)
+
+
+class ScreeningIn(StagePackings):
     """Stage 1: the Plackett–Burman screening and the rule that picks significant factors."""
 
     n_runs: int | None = Field(default=None, ge=8, le=24)
@@ -109,7 +124,7 @@ class ScreeningIn(Strict):
         return self
 
 
-class AscentIn(Strict):
+class AscentIn(StagePackings):
     """Stage 2: the path toward the target and the values of the factors left out of it."""
 
     method: Literal["equal-step", "first-order"] = "equal-step"
@@ -120,10 +135,20 @@ class AscentIn(Strict):
     hold: dict[str, float] = Field(default_factory=dict)
 
 
-class BoxBehnkenIn(Strict):
-    """Stage 3: the Box–Behnken design's model (``reduced``: backward elimination)."""
+class BoxBehnkenIn(StagePackings):
+    """Stage 3: the Box–Behnken design's model (``reduced``: backward elimination), and
+    ``blocks``: split the design into that many orthogonal blocks, each run on one
+    calibration packing, instead of running every point on every packing."""
 
     model: Literal["quadratic", "reduced"] = "quadratic"
+    blocks: int | None = Field(default=None, ge=2, le=3)
+
+    @model_validator(mode="after")
+    def _one_packing_rule(self) -> BoxBehnkenIn:
+        if self.blocks is not None and self.specimens is not None:
+            raise ValueError("box_behnken: give blocks (one packing per block) or specimens "
+                             "(every point on each), not both")
+        return self
 
 
 class OptimisationIn(Strict):
@@ -133,8 +158,8 @@ class OptimisationIn(Strict):
     n_starts: int = Field(default=32, ge=4, le=512)
 
 
-class VerificationIn(Strict):
-    """Stage 5: packings beyond the calibration's own at which the optimum is re-run."""
+class VerificationIn(StageFidelity):
+    """Stage 5: packings beyond the Box–Behnken stage's own at which the optimum is re-run."""
 
     extra_specimens: int = Field(default=2, ge=0, le=50)
 
@@ -163,6 +188,18 @@ class CampaignIn(Strict):
     optimisation: OptimisationIn = Field(default_factory=OptimisationIn)
     verification: VerificationIn = Field(default_factory=VerificationIn)
     validation: list[ValidationIn] | None = None
+
+    @model_validator(mode="after")
+    def _stage_packings(self) -> CampaignIn:
+        for stage in ("screening", "ascent", "box_behnken"):
+            field, count = "specimens", getattr(self, stage).specimens
+            if stage == "box_behnken" and self.box_behnken.blocks is not None:
+                field, count = "blocks", self.box_behnken.blocks
+            if count is not None and count > self.specimens:
+                raise ValueError(f"{stage}.{field} ({count}) exceeds the campaign's "
+                                 f"specimens ({self.specimens}): a stage runs a subset of "
+                                 "the calibration packings")
+        return self
 
 
 class ConditionIn(Strict):

@@ -23,27 +23,11 @@ import numpy as np
 
 from doe.analysis import jsonable
 from doe.surface import ResponseSurface
-from service.workflows.calibration import campaign_status
+from service.workflows.calibration import campaign_status, reported_failure, stage_table
 from storage import campaigns, studies
 from storage.database import Database
 
 TEMPLATES = resources.files("service.reports") / "templates"
-
-
-def failed(run: dict) -> bool | None:
-    """Did the specimen fail? The run's ``failed`` response where its simulator reports one;
-    otherwise bonds broken and the force below half its peak at the end of the curve.
-
-    None when the run has neither; False means it reached the travel limit unbroken.
-    """
-    responses = run.get("responses") or {}
-    if "failed" in responses:
-        return bool(responses["failed"])
-    force = (run.get("curve") or {}).get("force_n")
-    if not force:
-        return None
-    broken = sum((run.get("bond_breaks") or {}).values())
-    return bool(broken > 0 and force[-1] < 0.5 * max(force))
 
 
 def _provenance(run: dict, stage: str) -> dict:
@@ -56,7 +40,7 @@ def _provenance(run: dict, stage: str) -> dict:
             "time_step_s": diagnostics.get("time_step_s"),
             "particles": diagnostics.get("particles"), "bonds": diagnostics.get("bonds"),
             "bonds_broken": sum(broken.values()) if broken else None,
-            "failed": failed(run),
+            "failed": reported_failure(run),
             "failure_mode": (diagnostics.get("failure") or {}).get("mode"),
             "quasi_static": (diagnostics.get("quasi_static") or {}).get("met"),
             "kinetic_to_work_ratio": diagnostics.get("kinetic_to_work_ratio"),
@@ -82,6 +66,8 @@ def campaign_report(db: Database, campaign_id: int) -> dict:
                                    "displacement_m": curve["displacement_m"],
                                    "force_n": curve["force_n"]})
     tables: dict[str, list[dict]] = {"provenance": provenance}
+    if not campaign["settings"].get("workflow"):
+        tables["stage_resolution"] = stage_table(study, campaign["settings"])
     screening = outputs.get("screening")
     if screening:
         tables["screening_runs"] = screening["table"]

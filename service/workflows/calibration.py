@@ -19,12 +19,22 @@ Stages, each a set of designs queued like any other and analysed by doe/:
    ones, and each validation test the study measured, with relative errors.
 
 Every design point is run once per calibration packing (the same ``specimens``
-packings at every point, common random numbers). Screening and ascent work on the
-points' means over the packings; the Box–Behnken surface is fitted on the single runs
-with the packing as a block, so that its lack of fit is tested against the packing-level
-error and its prediction interval, for a new specimen, includes the between-packing
-variance. A simulation is deterministic for a given packing, so the design has one
-centre point.
+packings at every point, common random numbers; a stage may use the first few only).
+Screening and ascent work on the points' means over the packings; the Box–Behnken
+surface is fitted on the single runs with the packing as a block, so that its lack of
+fit is tested against the packing-level error and its prediction interval, for a new
+specimen, includes the between-packing variance. A simulation is deterministic for a
+given packing, so the design has one centre point. With ``box_behnken.blocks`` the
+design is split into orthogonal blocks instead, each run on one packing (the seed's
+four factors in three blocks of nine: 27 runs instead of 25 per packing), which still
+gives the between-packing variance but no lack-of-fit test (no point is run twice).
+
+Each stage may run at its own resolution (``fidelity``): screening and path coarse,
+the verification at the resolution being calibrated, the surface at either. The timing
+stage then runs the centre at each resolution; a stage at another resolution than the
+verification's aims at the target times the ratio of the two centre responses
+(:func:`stage_target`), and the Box–Behnken stage reports how the factors' ranking and
+the centre's response carried over from the screening (:func:`resolution_transfer`).
 
 Failure semantics: a run that did not fail within its travel (response ``failed`` = 0)
 has a censored peak. Every stage lists its censored runs; the ascent stops if its best
@@ -48,7 +58,7 @@ from scipy import stats
 
 from doe.analysis import analyze_table, jsonable, optimize_table, records
 from doe.coding import Factor
-from doe.designs import box_behnken, plackett_burman
+from doe.designs import box_behnken, box_behnken_blocks, plackett_burman
 from doe.errors import DoeError
 from doe.steepest import best_step, relative_error_percent
 from service.workflows.design_factory import make_runs, study_factor
@@ -113,20 +123,64 @@ def _levels(study: dict) -> dict[str, Factor]:
     return {f["name"]: study_factor(f) for f in study["factors"]}
 
 
-def _design(kind: str, chosen: list[Factor], coded, held: dict, settings: dict,
-            parameters: dict, seeds: list[int] | None = None) -> DesignSpec:
-    seeds = specimen_seeds(settings) if seeds is None else seeds
-    runs = make_runs(chosen, coded, held, settings["seed"], True, seeds)
+STAGE_KEYS = {"screening": "screening", "ascent": "ascent", "box-behnken": "box_behnken",
+              "verification": "verification"}
+
+
+def stage_fidelity(study: dict, settings: dict, stage: str) -> str | None:
+    """The specimen resolution of ``stage``'s runs: the stage's own ``fidelity``, else the
+    study's (None when neither names one: the simulator's default)."""
+    own = settings[STAGE_KEYS[stage]].get("fidelity")
+    return own or (study.get("specimen") or {}).get("fidelity")
+
+
+def stage_seeds(settings: dict, stage: str) -> list[int]:
+    """The calibration packings ``stage`` runs every point on: the first ``specimens``
+    of them (the verification re-runs the Box–Behnken stage's)."""
+    key = "box_behnken" if stage == "verification" else STAGE_KEYS[stage]
+    count = (settings[key].get("blocks") or settings[key].get("specimens")
+             or settings["specimens"])
+    return specimen_seeds(settings)[:count]
+
+
+def _design(kind: str, stage: str, chosen: list[Factor], coded, held: dict, study: dict,
+            settings: dict, parameters: dict, seeds: list[int] | None = None,
+            point_seeds: list[int] | None = None) -> DesignSpec:
+    """A stage's design at the stage's resolution: every point on the stage's packings
+    (or on ``seeds``), or each point on its own packing (``point_seeds``)."""
+    seeds = stage_seeds(settings, stage) if seeds is None else seeds
+    runs = make_runs(chosen, coded, held, settings["seed"], True,
+                     None if point_seeds else seeds, point_seeds)
+    fidelity = stage_fidelity(study, settings, stage)
+    overrides = dict(parameters.pop("study_overrides", {}))
+    if settings[STAGE_KEYS[stage]].get("fidelity"):
+        overrides["specimen"] = {"fidelity": fidelity}
+    extra = {"study_overrides": overrides} if overrides else {}
     return DesignSpec(kind, [f.name for f in chosen], np.asarray(coded, float).tolist(), runs,
-                      {**parameters, "held": held, "specimen_seeds": seeds,
-                       "campaign": True}, max_attempts=settings["max_attempts"])
+                      {**parameters, **extra, "held": held, "specimen_seeds": seeds,
+                       "fidelity": fidelity, "campaign": True},
+                      max_attempts=settings["max_attempts"])
+
+
+def reported_failure(run: dict) -> bool | None:
+    """Whether the run's simulator reported its specimen failed (its ``failed`` response);
+    None when it reported nothing either way (an external simulator without one)."""
+    responses = run.get("responses") or {}
+    return None if "failed" not in responses else float(responses["failed"]) != 0.0
 
 
 def failed(run: dict) -> bool:
-    """Whether a run's specimen failed. A run whose results say nothing (an external
-    simulator without a ``failed`` response) counts as failed: its peak is taken as the
-    failure force it was reported as."""
-    return float((run.get("responses") or {}).get("failed", 1.0)) != 0.0
+    """Whether a run's peak is a failure force. A run whose simulator said nothing either
+    way counts as failed: its peak is taken as the failure force it was reported as."""
+    return reported_failure(run) is not False
+
+
+def stage_table(study: dict, settings: dict) -> list[dict]:
+    """Each design stage's resolution and packings (the report's table)."""
+    return [{"stage": stage, "fidelity": stage_fidelity(study, settings, stage),
+             "packings": len(stage_seeds(settings, stage))
+             + (settings["verification"]["extra_specimens"] if stage == "verification" else 0)}
+            for stage in STAGE_KEYS]
 
 
 def censored_runs(runs: list[dict], response: str) -> list[dict]:
@@ -184,48 +238,88 @@ def packing_table(runs: list[dict], names: list[str], response: str) -> pd.DataF
                          for r in ordered])
 
 
-def expected_runs(settings: dict, screening_runs: int) -> int:
-    """Runs the campaign will queue after the timing run (without path extensions)."""
-    k = settings["specimens"]
+def stage_runs(settings: dict, screening_runs: int) -> dict[str, int]:
+    """Runs each stage will queue (without path extensions)."""
     factors = min(settings["screening"]["max_factors"], len(settings["factors"]))
-    bbd = len(box_behnken(max(3, factors), CENTER_POINTS).matrix())
-    verification = k + settings["verification"]["extra_specimens"]
-    return (k * (screening_runs + settings["ascent"]["n_steps"] + bbd) + verification
-            + k * len(settings["validation"]))
+    bbd_packings = len(stage_seeds(settings, "box-behnken"))
+    if settings["box_behnken"].get("blocks"):
+        bbd_runs = box_behnken_blocks(factors, settings["box_behnken"]["blocks"]).n_runs
+    else:
+        bbd_runs = len(box_behnken(max(3, factors), CENTER_POINTS).matrix()) * bbd_packings
+    return {"screening": screening_runs * len(stage_seeds(settings, "screening")),
+            "ascent": settings["ascent"]["n_steps"] * len(stage_seeds(settings, "ascent")),
+            "box-behnken": bbd_runs,
+            "verification": bbd_packings * (1 + len(settings["validation"]))
+            + settings["verification"]["extra_specimens"]}
+
+
+def campaign_fidelities(study: dict, settings: dict) -> list[str | None]:
+    """The distinct resolutions the campaign's stages use, in stage order."""
+    return list(dict.fromkeys(stage_fidelity(study, settings, s) for s in STAGE_KEYS))
 
 
 # ---- stages: each has the designs that start it and the analysis that finishes it ----
 
 def start_timing(study: dict, settings: dict) -> list[DesignSpec]:
-    """One run at the centre of every factor, on the first calibration packing."""
+    """One run at the centre of every factor, on the first calibration packing, at each
+    resolution the campaign uses."""
     levels = _levels(study)
     chosen = [levels[n] for n in settings["factors"]]
-    return [_design("user", chosen, np.zeros((1, len(chosen))),
-                    _held(study, settings, settings["factors"]), settings,
-                    {"role": "timing"}, seeds=specimen_seeds(settings)[:1])]
+    held = _held(study, settings, settings["factors"])
+    first = specimen_seeds(settings)[:1]
+    designs = []
+    for fidelity in campaign_fidelities(study, settings):
+        stage = next(s for s in STAGE_KEYS if stage_fidelity(study, settings, s) == fidelity)
+        designs.append(_design("user", stage, chosen, np.zeros((1, len(chosen))), held,
+                               study, settings, {"role": "timing"}, seeds=first))
+    return designs
 
 
-def finish_timing(study: dict, settings: dict, runs: list[dict], campaign: dict,
-                  parallel_runs: int) -> StageOutcome:
-    """The expected wall time: the timing run's time × runs to come ÷ parallel runs, plus one
-    more warm-up when other workers (each with its own kernel cache) will pay theirs, side
-    by side, on their first runs."""
-    run = runs[0]
-    warmup_s = float((run["curve"].get("diagnostics") or {}).get("warmup_s") or 0.0)
-    run_s = float(run["finished_unix_s"] - run["started_unix_s"]) - warmup_s
+def finish_timing(study: dict, settings: dict, runs_by_design: dict[int, list[dict]],
+                  campaign: dict, designs: dict[int, dict], parallel_runs: int) -> StageOutcome:
+    """The expected wall time: Σ over stages of the timing run's time at the stage's
+    resolution × the stage's runs ÷ parallel runs, plus one more warm-up when other workers
+    (each with its own kernel cache) will pay theirs, side by side, on their first runs."""
+    per_fidelity, warmup_s = {}, 0.0
+    for design_id, runs in runs_by_design.items():
+        run = runs[0]
+        warmup = float((run["curve"].get("diagnostics") or {}).get("warmup_s") or 0.0)
+        warmup_s = max(warmup_s, warmup)
+        per_fidelity[str(designs[design_id]["parameters"]["fidelity"])] = {
+            "run_wall_s": float(run["finished_unix_s"] - run["started_unix_s"]) - warmup,
+            "first_speed_m_s": pilot_speed_m_s(run),
+            "centre_response": float(run["responses"][settings["response"]]),
+            "centre_failed": failed(run)}
     design = plackett_burman(settings["factors"], settings["screening"]["n_runs"])
-    count = expected_runs(settings, design.n_runs)
+    counts = stage_runs(settings, design.n_runs)
+    work_s = sum(count * per_fidelity[str(stage_fidelity(study, settings, stage))]["run_wall_s"]
+                 for stage, count in counts.items())
     others_warm_up_s = warmup_s if parallel_runs > 1 else 0.0
-    expected = (run_s * count / max(1, parallel_runs) + others_warm_up_s
+    expected = (work_s / max(1, parallel_runs) + others_warm_up_s
                 + (time.time() - campaign["created_unix_s"]))
-    return StageOutcome({"timing": {"run_wall_s": run_s, "warmup_s": warmup_s,
-                                    "runs_expected": count, "parallel_runs": parallel_runs,
+    return StageOutcome({"timing": {"by_fidelity": per_fidelity, "warmup_s": warmup_s,
+                                    "runs_expected": counts, "parallel_runs": parallel_runs,
                                     "expected_wall_s": expected,
-                                    "first_speed_m_s": pilot_speed_m_s(run),
-                                    "note": "from one run at the centre, less its one-off "
-                                            "kernel warm-up (added once for the other "
-                                            "workers); path extensions add to it"}},
+                                    "note": "from one run at the centre at each resolution, "
+                                            "less its one-off kernel warm-up (added once for "
+                                            "the other workers); path extensions add to it"}},
                         "screening", expected_wall_s=expected)
+
+
+def stage_target(study: dict, settings: dict, campaign: dict, stage: str) -> float:
+    """The target in ``stage``'s resolution: the campaign's target × F_stage/F_verified,
+    the ratio of the timing runs' responses at the centre at the stage's resolution and at
+    the verification's (the resolution being calibrated): a multiplicative correction
+    between resolutions. The target itself when both are one resolution, or when either
+    centre run did not fail (a censored peak says nothing about failure forces)."""
+    by_fidelity = ((campaign.get("outputs") or {}).get("timing") or {}).get("by_fidelity") or {}
+    here = str(stage_fidelity(study, settings, stage))
+    there = str(stage_fidelity(study, settings, "verification"))
+    own, verified = by_fidelity.get(here), by_fidelity.get(there)
+    if here == there or own is None or verified is None or not (
+            own["centre_failed"] and verified["centre_failed"]):
+        return settings["target"]
+    return settings["target"] * own["centre_response"] / verified["centre_response"]
 
 
 def pilot_speed_m_s(run: dict) -> float | None:
@@ -237,13 +331,14 @@ def pilot_speed_m_s(run: dict) -> float | None:
 
 
 def _with_pilot_speed(designs: list[DesignSpec], campaign: dict) -> list[DesignSpec]:
-    """Give the designs without rig overrides the timing run's first speed."""
-    speed = ((campaign.get("outputs") or {}).get("timing") or {}).get("first_speed_m_s")
-    if speed:
-        for design in designs:
-            overrides = design.parameters.setdefault("study_overrides", {})
-            if "rig" not in overrides:
-                overrides["rig"] = {"first_speed_m_s": speed}
+    """Give the designs without rig overrides the first speed of the timing run at their
+    resolution."""
+    timing = (campaign.get("outputs") or {}).get("timing") or {}
+    for design in designs:
+        pilot = (timing.get("by_fidelity") or {}).get(str(design.parameters["fidelity"]), {})
+        overrides = design.parameters.setdefault("study_overrides", {})
+        if pilot.get("first_speed_m_s") and "rig" not in overrides:
+            overrides["rig"] = {"first_speed_m_s": pilot["first_speed_m_s"]}
     return designs
 
 
@@ -252,8 +347,8 @@ def start_screening(study: dict, settings: dict) -> list[DesignSpec]:
     levels = _levels(study)
     design = plackett_burman(settings["factors"], settings["screening"]["n_runs"])
     chosen = [levels[n] for n in settings["factors"]]
-    return [_design("plackett-burman", chosen, design.matrix(),
-                    _held(study, settings, settings["factors"]), settings,
+    return [_design("plackett-burman", "screening", chosen, design.matrix(),
+                    _held(study, settings, settings["factors"]), study, settings,
                     {"n_runs": design.n_runs, "dummies": list(design.dummies)})]
 
 
@@ -294,7 +389,8 @@ def finish_screening(study: dict, settings: dict, runs: list[dict], campaign: di
                      f"min_factors = {limits['min_factors']}")
         chosen += topped
     mean = float(table[response].mean())
-    upward = settings["target"] > mean
+    aim = stage_target(study, settings, campaign, "screening")
+    upward = aim > mean
     censored = censored_runs(runs, response)
     if censored:
         notes.append(f"{len(censored)} of {len(runs)} runs did not fail within travel: their "
@@ -302,7 +398,7 @@ def finish_screening(study: dict, settings: dict, runs: list[dict], campaign: di
                      f"effects as such, which can only understate an effect that raises it")
     return StageOutcome({"screening": {
         "analysis": analysis, "table": records(table), "rule": rule, "significant": ranked,
-        "chosen": chosen, "mean_response": mean, "censored": censored,
+        "chosen": chosen, "mean_response": mean, "censored": censored, "aim": aim,
         "direction": "ascent" if upward else "descent", "notes": notes}}, "ascent")
 
 
@@ -340,8 +436,8 @@ def _path_design(study: dict, settings: dict, campaign: dict, indices: list[int]
                        for row in coded])
     if np.any(~np.isfinite(actual)) or np.any(actual <= 0):
         raise CampaignError("ascent: the path would take a bond parameter to zero or below")
-    return _design("steepest-ascent", chosen, coded,
-                   _held(study, settings, list(origin)), settings,
+    return _design("steepest-ascent", "ascent", chosen, coded,
+                   _held(study, settings, list(origin)), study, settings,
                    {"path_indices": indices, "origin_coded": origin, "step_coded": step,
                     "method": settings["ascent"]["method"]})
 
@@ -370,7 +466,8 @@ def _path_table(settings: dict, campaign: dict, runs: list[dict]) -> pd.DataFram
 def finish_ascent(study: dict, settings: dict, runs: list[dict], campaign: dict
                   ) -> StageOutcome:
     """Stop where the relative error turns upward, or extend the path past its end."""
-    response, target = settings["response"], settings["target"]
+    response = settings["response"]
+    target = stage_target(study, settings, campaign, "ascent")
     chosen = campaign["outputs"]["screening"]["chosen"]
     table = _path_table(settings, campaign, runs)
     levels = _levels(study)
@@ -420,7 +517,7 @@ def finish_ascent(study: dict, settings: dict, runs: list[dict], campaign: dict
         "best_step_index": best_index, "censored": censored,
         "next_levels": [{"name": f.name, "low": f.low, "center": f.midpoint,
                          "high": f.high, "scale": f.scale} for f in next_levels],
-        "extensions": extensions, "notes": notes}}, "box-behnken")
+        "extensions": extensions, "aim": target, "notes": notes}}, "box-behnken")
 
 
 def _bbd_levels(campaign: dict) -> list[Factor]:
@@ -436,16 +533,29 @@ def start_box_behnken(study: dict, settings: dict, campaign: dict) -> list[Desig
         raise CampaignError(f"box-behnken: {len(names)} factor(s) went on from the "
                             "screening; a Box–Behnken design needs at least 3 (raise "
                             "screening.max_factors or use a looser screening.rule)")
-    coded = box_behnken(names, CENTER_POINTS).matrix()
-    return [_design("box-behnken", levels, coded, _held(study, settings, names), settings,
-                    {"levels": campaign["outputs"]["ascent"]["next_levels"],
-                     "center_points": CENTER_POINTS})]
+    levels_out = campaign["outputs"]["ascent"]["next_levels"]
+    held = _held(study, settings, names)
+    n_blocks = settings["box_behnken"].get("blocks")
+    if not n_blocks:
+        return [_design("box-behnken", "box-behnken", levels,
+                        box_behnken(names, CENTER_POINTS).matrix(), held, study, settings,
+                        {"levels": levels_out, "center_points": CENTER_POINTS})]
+    try:
+        design = box_behnken_blocks(names, n_blocks)
+    except DoeError as err:
+        raise CampaignError(f"box_behnken.blocks: {err}") from err
+    seeds = stage_seeds(settings, "box-behnken")
+    return [_design("box-behnken", "box-behnken", levels, design.matrix(), held, study,
+                    settings, {"levels": levels_out, "center_points": n_blocks,
+                               "blocks": n_blocks},
+                    point_seeds=[seeds[b - 1] for b in design.coded["block"]])]
 
 
 def finish_box_behnken(study: dict, settings: dict, runs: list[dict], campaign: dict
                        ) -> StageOutcome:
     """Second-order fit, ANOVA, and the ranked settings that hit the target."""
-    response, target = settings["response"], settings["target"]
+    response = settings["response"]
+    target = stage_target(study, settings, campaign, "box-behnken")
     levels = _bbd_levels(campaign)
     names = [f.name for f in levels]
     _refuse_censored("box-behnken", censored_runs(runs, response), response)
@@ -468,15 +578,69 @@ def finish_box_behnken(study: dict, settings: dict, runs: list[dict], campaign: 
     if best["desirability"] < 1 - 1e-6:
         notes.append(f"the target is not reached inside the Box–Behnken region: the best "
                      f"prediction is {best['predicted']:.4g}")
-    return StageOutcome({"box_behnken": {"analysis": analysis, "table": records(means)},
+    if target != settings["target"]:
+        notes.append(f"the surface is at the {stage_fidelity(study, settings, 'box-behnken')} "
+                     f"resolution, so it aims at {target:.4g}: the target × the ratio of the "
+                     "centre's responses there and at the verification's resolution")
+    transfer = resolution_transfer(study, settings, campaign, runs, analysis, levels)
+    if transfer and not transfer["ranking_agrees"]:
+        notes.append("the factors' ranking at the Box–Behnken resolution differs from the "
+                     "screening's (see resolution_transfer)")
+    return StageOutcome({"box_behnken": {"analysis": analysis, "table": records(means),
+                                         "resolution_transfer": transfer},
                          "optimum": {"solutions": solved["solutions"],
                                      "parameters": {**best["actual"], **held},
                                      "coded": best["coded"], "predicted": best["predicted"],
                                      "prediction_interval": best["prediction_interval"],
                                      "prediction_interval_for":
                                          solved.get("prediction_interval_for"),
-                                     "limits": solved["limits"], "notes": notes}},
+                                     "limits": solved["limits"], "aim": target,
+                                     "notes": notes}},
                         "verification")
+
+
+def resolution_transfer(study: dict, settings: dict, campaign: dict, runs: list[dict],
+                        analysis: dict, levels: list[Factor]) -> dict | None:
+    """How the screening's resolution carries over to the Box–Behnken's, when they differ.
+
+    Each chosen factor's effect (high − low over the screening range, in the screening's
+    coded units) from the screening, next to the same effect from the Box–Behnken fit's
+    linear coefficient b (2·b per Box–Behnken half-range, rescaled to the screening's):
+    the ranking by size and the signs should agree. And the response at the path's best
+    step (screening resolution) next to the Box–Behnken centre, the same point at the finer
+    resolution. None when both stages run at one resolution.
+    """
+    coarse = stage_fidelity(study, settings, "screening")
+    fine = stage_fidelity(study, settings, "box-behnken")
+    if coarse == fine:
+        return None
+    response = settings["response"]
+    screening = {e["term"]: e["effect"] for e in
+                 campaign["outputs"]["screening"]["analysis"]["effects"]}
+    linear = {c["term"]: c["estimate"] for c in analysis["coefficients"]["coded"]}
+    study_levels = _levels(study)
+    rows = []
+    for factor in levels:
+        wide = study_levels[factor.name]
+        half = (float(wide.to_coded(factor.high)) - float(wide.to_coded(factor.low))) / 2
+        rows.append({"factor": factor.name, f"screening_effect_{coarse}": screening[factor.name],
+                     f"box_behnken_effect_{fine}": 2 * linear[factor.name] / half})
+    by_size = [sorted(rows, key=lambda r, k=k: -abs(r[k])) for k in
+               (f"screening_effect_{coarse}", f"box_behnken_effect_{fine}")]
+    signs = all(np.sign(r[f"screening_effect_{coarse}"]) == np.sign(r[f"box_behnken_effect_{fine}"])
+                for r in rows)
+    steps = campaign["outputs"]["ascent"]["steps"]
+    best = steps[campaign["outputs"]["ascent"]["best_step"] - 1][response]
+    centre = [r["responses"][response] for r in runs
+              if all(abs(v) < 1e-9 for v in r["coded"].values())]
+    return {"screening_fidelity": coarse, "box_behnken_fidelity": fine, "effects": rows,
+            "ranking": {k: [r["factor"] for r in order] for k, order in
+                        zip(("screening", "box_behnken"), by_size, strict=True)},
+            "ranking_agrees": [r["factor"] for r in by_size[0]]
+            == [r["factor"] for r in by_size[1]] and signs,
+            "signs_agree": signs, f"best_step_{response}_{coarse}": best,
+            f"centre_{response}_{fine}": float(np.mean(centre)),
+            "centre_ratio": float(np.mean(centre)) / best}
 
 
 def start_verification(study: dict, settings: dict, campaign: dict) -> list[DesignSpec]:
@@ -485,13 +649,13 @@ def start_verification(study: dict, settings: dict, campaign: dict) -> list[Desi
     optimum = campaign["outputs"]["optimum"]
     coded = np.array([[optimum["coded"][f.name] for f in levels]])
     held = _held(study, settings, [f.name for f in levels])
-    calibration = specimen_seeds(settings)
+    calibration = stage_seeds(settings, "verification")
     fresh = new_specimen_seeds(settings, settings["verification"]["extra_specimens"])
-    designs = [_design("user", levels, coded, held, settings,
+    designs = [_design("user", "verification", levels, coded, held, study, settings,
                        {"role": "verification", "calibration_seeds": calibration},
                        seeds=calibration + fresh)]
     for test in settings["validation"]:
-        designs.append(_design("user", levels, coded, held, settings,
+        designs.append(_design("user", "verification", levels, coded, held, study, settings,
                                {"role": "validation", "name": test["name"],
                                 "study_overrides": {"rig": test["rig"]}},
                                seeds=calibration))
@@ -544,7 +708,7 @@ def finish_verification(study: dict, settings: dict, runs_by_design: dict[int, l
                         campaign: dict, designs: dict[int, dict]) -> StageOutcome:
     """Per-packing relative errors; in-sample, new-packing and overall summaries."""
     response, target = settings["response"], settings["target"]
-    calibration = set(specimen_seeds(settings))
+    calibration = set(stage_seeds(settings, "verification"))
     verification, validation = {}, []
     for design_id, runs in runs_by_design.items():
         parameters = designs[design_id]["parameters"]
@@ -607,7 +771,8 @@ class Calibration:
         """Analyse ``stage``'s finished runs."""
         runs = [r for group in runs_by_design.values() for r in group]
         if stage == "timing":
-            return finish_timing(study, settings, runs, campaign, self.parallel_runs)
+            return finish_timing(study, settings, runs_by_design, campaign, designs,
+                                 self.parallel_runs)
         if stage == "verification":
             return finish_verification(study, settings, runs_by_design, campaign, designs)
         outcome = {"screening": finish_screening, "ascent": finish_ascent,

@@ -16,8 +16,8 @@ def study_factor(row: dict) -> Factor:
 
 
 def make_runs(chosen: Sequence[Factor], coded, held: dict[str, float], seed: int,
-              randomize: bool = True, specimen_seeds: Sequence[int] | None = None
-              ) -> list[RunSpec]:
+              randomize: bool = True, specimen_seeds: Sequence[int] | None = None,
+              point_seeds: Sequence[int] | None = None) -> list[RunSpec]:
     """Run specifications of the coded points ``coded`` of the factors ``chosen``.
 
     Factors held fixed get their ``held`` actual value; see :func:`runs_of_points`.
@@ -29,19 +29,24 @@ def make_runs(chosen: Sequence[Factor], coded, held: dict[str, float], seed: int
         point = {n: float(v) for n, v in zip(names, row, strict=True)}
         actual = {f.name: float(f.to_actual(point[f.name])) for f in chosen} | held
         points.append((point, actual))
-    return runs_of_points(points, seed, randomize, specimen_seeds)
+    return runs_of_points(points, seed, randomize, specimen_seeds, point_seeds)
 
 
 def runs_of_points(points: Sequence[tuple[dict, dict]], seed: int, randomize: bool = True,
-                   specimen_seeds: Sequence[int] | None = None) -> list[RunSpec]:
+                   specimen_seeds: Sequence[int] | None = None,
+                   point_seeds: Sequence[int] | None = None) -> list[RunSpec]:
     """Run specifications of design points given as (coded, actual) dictionaries.
 
-    Without ``specimen_seeds`` every run gets its own seed drawn from ``seed``; with them,
-    every point is run once per seed (the same specimens at every point: common random
-    numbers), and its replicates have consecutive standard orders.  The run order is
-    randomised with ``seed`` unless ``randomize`` is false.
+    With ``point_seeds`` each point is run once with its own seed (the packing of its
+    block); with ``specimen_seeds`` every point is run once per seed (the same specimens
+    at every point: common random numbers), and its replicates have consecutive standard
+    orders; with neither every run gets its own seed drawn from ``seed``.  The run order
+    is randomised with ``seed`` unless ``randomize`` is false.
     """
-    if specimen_seeds:
+    if point_seeds is not None:
+        expanded = [(point, actual, int(s)) for (point, actual), s in zip(points, point_seeds,
+                                                                          strict=True)]
+    elif specimen_seeds:
         expanded = [(point, actual, int(s)) for point, actual in points for s in specimen_seeds]
     else:
         seeds = np.random.SeedSequence(seed).generate_state(len(points))

@@ -63,11 +63,14 @@ def test_undamped_bonded_block_conserves_energy_over_1e5_steps():
 
 
 @pytest.mark.parametrize("multiple", [1.0, 2.0])
-def test_energy_stays_bounded_at_the_automatic_step_and_twice_it(multiple):
+def test_energy_stays_bounded_at_the_automatic_step_and_twice_it_inside_the_limit(multiple):
+    """This block's automatic step is the Rayleigh fraction, so twice it still lies below
+    the network's limit (asserted): the test shows the margin, not a step past the bound."""
     scene = lattice_block()
     dt = scene.prepare()
     scene = lattice_block()
     scene.prepare(time_step_s=multiple * dt)
+    assert multiple * dt < scene.time_step_limit_s
     errors = energy_errors(scene, 20, 500)
     assert errors.max() < 0.1 * multiple**2
     assert errors[10:].max() < 2 * errors[:10].max() + 1e-3  # no growth

@@ -7,6 +7,7 @@ nlme's ergoStool RCBD (Pinheiro & Bates 2000, §1.2; tests/doe/data/SOURCES.md).
 """
 
 import dataclasses
+import itertools
 import warnings
 
 import numpy as np
@@ -16,6 +17,7 @@ import statsmodels.formula.api as smf
 from scipy import stats
 
 from doe.analysis import analyze_table, optimize_table
+from doe.designs import box_behnken_blocks
 from doe.errors import DoeError
 from doe.regression import fit_model
 from doe.surface import BlockVariance
@@ -215,8 +217,8 @@ def test_optimize_table_gives_the_new_specimen_interval_with_blocks():
     assert plain["prediction_interval_for"] == "new run"
 
 
-def test_unbalanced_blocks_fall_back_to_the_new_run_interval_and_say_why():
-    axial = np.sqrt(2.0)
+def test_non_orthogonal_blocks_fall_back_to_the_new_run_interval_and_say_why():
+    axial = 1.0  # √2 would make this central composite design orthogonally blocked
     first = [(-1, -1), (1, -1), (-1, 1), (1, 1), (0, 0), (0, 0)]
     second = [(-axial, 0), (axial, 0), (0, -axial), (0, axial), (0, 0), (0, 0)]
     table = pd.DataFrame([(*p, "B1") for p in first] + [(*p, "B2") for p in second],
@@ -225,7 +227,7 @@ def test_unbalanced_blocks_fall_back_to_the_new_run_interval_and_say_why():
     table["y"] = truth(table.A, table.B) + 3.0 * (table.block == "B2") + rng.normal(0, 0.5, 12)
     fit = fit_model(table, ["A", "B"], "y", "quadratic", blocks="block")
     assert fit.surface.between_blocks is None
-    assert "'B1' and 'B2' do not hold the same design points" in fit.between_blocks_note
+    assert "'B1' and 'B2' are not orthogonal to the model" in fit.between_blocks_note
     with pytest.raises(DoeError, match="no between-block variance"):
         fit.surface.prediction_interval([0.0, 0.0], new_block=True)
     assert fit.surface.prediction_interval([0.2, 0.1]) == pytest.approx(
@@ -273,3 +275,29 @@ def test_ergostool_rcbd_reproduces_the_published_reml_variance_components():
     variance, _ = fit.surface.prediction_variance([0.0, 0.0], new_block=True)
     assert_printed(np.sqrt(variance[0] - between.ms_error - between.variance),
                    value[("(Intercept) (Helmert contrasts)", "std_error")])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_an_orthogonally_blocked_box_behnken_design_matches_mixedlm_reml(seed):
+    """Four factors in three orthogonal blocks of 9 runs, one packing per block (no point
+    on two packings): the ANOVA estimate of σ²_b equals the REML one, as it does for a
+    balanced RCBD, and the surface's intervals cover a new packing."""
+    design = box_behnken_blocks(4, 3).coded.reset_index(drop=True)
+    rng = np.random.default_rng(seed)
+    shifts = rng.normal(0.0, 3.0, 3)
+    table = design.assign(packing=design["block"].astype(str))
+    table["y"] = (50 + 4 * table.A - 3 * table.B + 2 * table.C * table.D - 2 * table.A**2
+                  + shifts[table["block"] - 1] + rng.normal(0.0, 1.0, len(table)))
+    fit = fit_model(table, list("ABCD"), "y", "quadratic", blocks="packing")
+    between = fit.surface.between_blocks
+    assert fit.between_blocks_note is None
+    assert (between.n_blocks, between.runs_per_block, between.df_error) == (3, 9, 10)
+    terms = " + ".join([*"ABCD", *(f"{a}:{b}" for a, b in itertools.combinations("ABCD", 2)),
+                        *(f"I({f}**2)" for f in "ABCD")])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reml = smf.mixedlm(f"y ~ {terms}", table, groups=table["packing"]).fit(reml=True)
+    assert between.variance == pytest.approx(float(reml.cov_re.iloc[0, 0]), rel=1e-4)
+    assert between.ms_error == pytest.approx(reml.scale, rel=1e-4)
+    assert fit.surface.prediction_interval([0, 0, 0, 0]).ravel().tolist() == pytest.approx(
+        fit.surface.prediction_interval([0, 0, 0, 0], new_block=True).ravel().tolist())

@@ -6,6 +6,7 @@ import pytest
 from doe.designs import (
     PLACKETT_BURMAN_GENERATORS,
     box_behnken,
+    box_behnken_blocks,
     central_composite,
     default_factor_names,
     fractional_factorial,
@@ -111,3 +112,25 @@ def test_run_sheet_is_randomised_reproducibly_and_carries_actual_values():
     assert sorted(one["std_order"]) == list(range(1, 16))
     assert not np.array_equal(one["std_order"], np.arange(1, 16))
     assert set(np.round(one["B"], 9)) == {10.0, 100.0, 1000.0}
+
+
+@pytest.mark.parametrize("k, n_blocks", [(4, 3), (5, 2)])
+def test_box_behnken_blocks_are_orthogonal_to_the_quadratic_model(k, n_blocks):
+    """Box and Behnken (1960): four factors block orthogonally in three, five in two. Each
+    block's indicator, centred, is orthogonal to every column of the quadratic model."""
+    design = box_behnken_blocks(k, n_blocks)
+    frame = design.coded
+    assert design.n_runs == len(box_behnken(k, 0).matrix()) + n_blocks
+    assert frame.groupby("block").size().nunique() == 1
+    x = design.matrix()
+    columns = [x[:, i] for i in range(k)] + [x[:, i] * x[:, j] for i in range(k)
+                                              for j in range(i, k)]
+    for block in range(1, n_blocks + 1):
+        indicator = (frame["block"].to_numpy() == block).astype(float)
+        indicator -= indicator.mean()
+        assert all(abs(indicator @ c) < 1e-12 for c in columns)
+
+
+def test_box_behnken_blocks_refuse_a_split_that_is_not_orthogonal():
+    with pytest.raises(DoeError, match="no split into 2 orthogonal blocks"):
+        box_behnken_blocks(4, 2)

@@ -36,12 +36,16 @@ def simulate(request: SimulationRequest, progress) -> SimulationOutput:
                             curve={"pid": os.getpid(), "started_unix_s": started_unix_s})
 
 
+PAPER_RESOLUTION_OFFSET = 1.05
+
+
 def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
     """A smooth stand-in response of actual values, for campaign tests (not a DEM).
 
     Fb = 400 + 150·a − 60·b + 30·a·b − 40·a² + 10·c with a = (A − 7.81e11)/2e11,
     b = (B − 7.71e10)/2e10 and c = (C − 2.49e8)/6.1e7; H has no effect.  Each
-    packing (the run's seed) shifts it by up to ±6 N.
+    packing (the run's seed) shifts it by up to ±6 N. At the ``paper`` specimen fidelity
+    the whole response is 5 % higher (a resolution offset for multi-fidelity campaigns).
     """
     time.sleep(float(os.environ.get("BONDCAL_STANDIN_DELAY_S", "0.05")))
     progress(1.0)
@@ -50,6 +54,8 @@ def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
     c = (x["C"] - 2.49e8) / 6.1e7
     packing = 2.0 * ((request.seed % 7) - 3)
     force = 400 + 150 * a - 60 * b + 30 * a * b - 40 * a * a + 10 * c + packing
+    fidelity = (request.study.get("specimen") or {}).get("fidelity")
+    force *= PAPER_RESOLUTION_OFFSET if fidelity == "paper" else 1.0
     return SimulationOutput({"Fb_N": force}, engine_version="standin-1",
                             curve={"displacement_m": [0.0, 0.001, 0.002],
                                    "force_n": [0.0, force, 0.3 * force]})

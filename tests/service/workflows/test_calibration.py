@@ -13,6 +13,7 @@ import pytest
 from storage import studies
 from storage.database import Database
 from tests.service.server import start_server
+from tests.service.standin import PAPER_RESOLUTION_OFFSET
 
 SURFACE = "tests.service.standin:campaign_surface"
 STUDY = {"name": "stand-in stem", "factors": [
@@ -90,12 +91,83 @@ def test_a_campaign_runs_every_stage_and_hits_the_target(service, request):
                                      "box_behnken_anova", "verification", "provenance"}
 
 
+def test_a_multi_fidelity_campaign_screens_coarse_and_calibrates_at_paper(service, request):
+    """Screening and path at the coarse resolution on 2 packings; the Box–Behnken design
+    and the verification at paper on the first packing (+2 new ones). The stand-in is 5 %
+    higher at paper: the surface and its optimum are paper's, and the report states the
+    resolution offset and that the factor ranking carried over."""
+    study = new_study(service, request, specimen={"fidelity": "coarse"})
+    body = {**CAMPAIGN, "box_behnken": {"fidelity": "paper", "specimens": 1},
+            "verification": {"fidelity": "paper", "extra_specimens": 2}}
+    created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=body)
+    assert created.status_code == 201, created.text
+    campaign = wait_campaign(service, created.json()["id"], lambda c: c["state"] != "running")
+    assert campaign["state"] == "succeeded", campaign["error"]
+    report = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report").json()
+    outputs, tables = report["outputs"], report["tables"]
+    assert set(outputs["timing"]["by_fidelity"]) == {"coarse", "paper"}
+    # expected before the screening: up to max_factors = 4, a 25-point design on 1 packing
+    assert outputs["timing"]["runs_expected"]["box-behnken"] == 25
+    assert tables["stage_resolution"] == [
+        {"stage": "screening", "fidelity": "coarse", "packings": 2},
+        {"stage": "ascent", "fidelity": "coarse", "packings": 2},
+        {"stage": "box-behnken", "fidelity": "paper", "packings": 1},
+        {"stage": "verification", "fidelity": "paper", "packings": 3}]
+    designs = {d: httpx.get(f"{service}/api/v1/designs/{d}").json()
+               for ids in campaign["designs"].values() for d in ids}
+    by_stage = {stage: {designs[d]["parameters"]["fidelity"] for d in ids}
+                for stage, ids in campaign["designs"].items()}
+    assert by_stage == {"timing": {"coarse", "paper"}, "screening": {"coarse"},
+                        "ascent": {"coarse"}, "box-behnken": {"paper"},
+                        "verification": {"paper"}}
+    # the coarse stages aim at the target in coarse terms: × F_coarse/F_paper at the centre
+    assert outputs["ascent"]["aim"] == pytest.approx(470.0 / PAPER_RESOLUTION_OFFSET, rel=1e-9)
+    assert outputs["screening"]["aim"] == outputs["ascent"]["aim"]
+    transfer = outputs["box_behnken"]["resolution_transfer"]
+    assert transfer["ranking_agrees"] and transfer["signs_agree"]
+    assert transfer["centre_ratio"] == pytest.approx(PAPER_RESOLUTION_OFFSET, abs=0.03)
+    assert outputs["verification"]["all"]["n"] == 3
+    assert abs(outputs["verification"]["all"]["mean"] - 470.0) < 0.05 * 470.0
+
+
+def test_a_box_behnken_stage_in_orthogonal_blocks_runs_one_packing_per_block(service, request):
+    """Four factors in three orthogonal blocks: 27 runs, each block on one of the first three
+    packings; the surface still carries the between-packing variance."""
+    study = new_study(service, request)
+    body = {**CAMPAIGN, "specimens": 3, "screening": {"min_factors": 4},
+            "box_behnken": {"blocks": 3}, "verification": {"extra_specimens": 1}}
+    created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=body)
+    assert created.status_code == 201, created.text
+    campaign = wait_campaign(service, created.json()["id"], lambda c: c["state"] != "running")
+    assert campaign["state"] == "succeeded", campaign["error"]
+    [bbd] = campaign["designs"]["box-behnken"]
+    runs = httpx.get(f"{service}/api/v1/designs/{bbd}/runs").json()["items"]
+    assert len(runs) == 27
+    seeds_by_pair = {}
+    for run in runs:
+        moving = tuple(sorted(n for n, v in run["coded"].items() if v != 0))
+        seeds_by_pair.setdefault(moving, set()).add(run["seed"])
+    assert all(len(seeds) == 1 for pair, seeds in seeds_by_pair.items() if pair)
+    assert len({run["seed"] for run in runs}) == 3
+    report = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report").json()
+    between = report["outputs"]["box_behnken"]["analysis"]["between_block_variance"]
+    assert (between["n_blocks"], between["runs_per_block"]) == (3, 9)
+    optimum = report["outputs"]["optimum"]
+    assert optimum["predicted"] == pytest.approx(470.0, rel=1e-3)
+    assert optimum["prediction_interval_for"].startswith("new specimen")
+    assert report["outputs"]["verification"]["all"]["n"] == 4
+
+
 @pytest.mark.parametrize("body, field", [
     ({"target": 0.0}, "target"),
     ({"factors": ["A", "Z"]}, "factors"),
     ({"screening": {"min_factors": 5, "max_factors": 4}}, "screening"),
     ({"specimens": 0}, "specimens"),
     ({"ascent": {"hold": {"Q": 1.0}}}, "factors"),
+    ({"specimens": 2, "box_behnken": {"specimens": 3}}, "box_behnken.specimens"),
+    ({"screening": {"fidelity": "ultra"}}, "fidelity"),
+    ({"specimens": 2, "box_behnken": {"blocks": 3}}, "box_behnken.blocks"),
+    ({"box_behnken": {"blocks": 3, "specimens": 1}}, "not both"),
 ])
 def test_a_bad_campaign_is_refused_naming_the_field(service, request, body, field):
     study = new_study(service, request)
