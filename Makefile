@@ -26,7 +26,7 @@ lint: $(STAMP)
 PARALLEL := -n auto --dist loadfile
 
 test: $(STAMP) lint
-	$(BIN)/python -m pytest $(PARALLEL)
+	$(BIN)/python -m pytest $(PARALLEL) --durations=25
 
 # All but the tests marked slow, of one area if given: make test-fast AREA=tests/doe
 test-fast: $(STAMP)

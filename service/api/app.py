@@ -8,8 +8,6 @@ bodies that name the offending field.
 from __future__ import annotations
 
 import asyncio
-import csv
-import io
 import json
 import time
 from contextlib import asynccontextmanager
@@ -19,9 +17,12 @@ from typing import Annotated
 import pandas as pd
 from fastapi import Depends, FastAPI, HTTPException, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import HTMLResponse, PlainTextResponse, StreamingResponse
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse, StreamingResponse
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from pydantic import ValidationError
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy.exc import IntegrityError, OperationalError
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from doe.analysis import analyze_table
 from doe.coding import Factor
@@ -29,7 +30,15 @@ from doe.dataset import numeric_table, split_columns
 from doe.errors import DataError, DoeError, Problem
 from doe.tables import parse_csv_text
 from service.api.designs import build_design
-from service.api.problems import BodyLimit, problem
+from service.api.downloads import csv_download, csv_text_download
+from service.api.problems import (
+    RETRY_AFTER_S,
+    BodyLimit,
+    JsonOnly,
+    problem,
+    token_matches,
+    unavailable_reason,
+)
 from service.api.schemas import (
     AnalysisIn,
     CampaignIn,
@@ -50,6 +59,9 @@ from storage.queue import RunQueue
 from storage.studies import FactorSpec
 
 Id = Annotated[int, Path(ge=1, le=2**63 - 1, description="a positive 64-bit id")]
+BEARER = HTTPBearer(auto_error=False,
+                    description="the service's API token (env BONDCAL_API_TOKEN)")
+Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(BEARER)]
 DESIGN_ANALYSIS = {"plackett-burman": "plackett-burman", "box-behnken": "box-behnken",
                    "steepest-ascent": "steepest-ascent", "user": "auto"}
 
@@ -102,17 +114,27 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                 cluster.close()
         database.dispose()
 
-    def authorised(request: Request) -> None:
-        if settings.api_token and request.headers.get("authorization") != \
-                f"Bearer {settings.api_token}":
-            raise HTTPException(401, "a valid bearer token is required")
+    def authorised(credentials: Credentials) -> None:
+        if settings.api_token and not token_matches(credentials, settings.api_token):
+            raise HTTPException(401, "a valid bearer token is required",
+                                headers={"WWW-Authenticate": 'Bearer realm="bondcal"'})
 
-    app = FastAPI(title="bondcal", version="0.1.0", lifespan=lifespan)
+    app = FastAPI(title="bondcal", version="0.1.0", lifespan=lifespan, docs_url=None,
+                  redoc_url=None, openapi_url=None)
     app.state.ready = False
     api = "/api/v1"
     guard = [Depends(authorised)]
 
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(JsonOnly, raw_body_paths=(r"/designs/\d+/results$",))
+
+    @app.get("/openapi.json", dependencies=guard, include_in_schema=False)
+    def openapi_spec():
+        return app.openapi()
+
+    @app.get("/docs", dependencies=guard, include_in_schema=False)
+    def swagger():
+        return get_swagger_ui_html(openapi_url="/openapi.json", title="bondcal API")
 
     @app.exception_handler(RequestValidationError)
     async def invalid(_request, error: RequestValidationError):
@@ -131,9 +153,18 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     async def bad_design(_request, error: DoeError):
         return problem(422, "Unprocessable Content", str(error))
 
-    @app.exception_handler(HTTPException)
-    async def http_error(_request, error: HTTPException):
-        return problem(error.status_code, str(error.detail).split(";")[0], str(error.detail))
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(_request, error: StarletteHTTPException):
+        return problem(error.status_code, str(error.detail).split(";")[0], str(error.detail),
+                       headers=getattr(error, "headers", None))
+
+    @app.exception_handler(OperationalError)
+    async def database_unavailable(_request, error: OperationalError):
+        """A busy, locked or read-only database: nothing was written (the transaction
+        rolled back); the client may retry."""
+        return problem(503, "Service Unavailable", f"the database cannot take the request "
+                       f"now ({unavailable_reason(error)}); nothing was written, retry later",
+                       headers={"Retry-After": str(RETRY_AFTER_S)})
 
     def found(item, what: str, ident: int):
         if item is None:
@@ -191,11 +222,16 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         """Server-sent status events until the design finishes (or ``max_s`` passes)."""
         found(studies.get_design(database, design_id), "design", design_id)
 
+        last = request.headers.get("last-event-id", "")
+        first_id = int(last) + 1 if last.isdigit() and len(last) < 18 else 1
+
         async def stream():
             deadline = time.monotonic() + max_s
+            event_id = first_id
             while True:
                 design = await asyncio.to_thread(_status_with_progress, design_id)
-                yield f"event: status\ndata: {json.dumps(design)}\n\n"
+                yield f"id: {event_id}\nevent: status\ndata: {json.dumps(design)}\n\n"
+                event_id += 1
                 if design["finished_fraction"] >= 1.0 or time.monotonic() > deadline \
                         or await request.is_disconnected():
                     return
@@ -217,14 +253,11 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         runs = studies.design_runs(database, design_id)
         if format == "json":
             return {"items": runs}
-        buffer = io.StringIO()
         factors = list(runs[0]["actual"]) if runs else []
-        writer = csv.writer(buffer)
-        writer.writerow(["run_id", "run_order", "std_order", "seed", *factors, "state"])
-        for r in runs:
-            writer.writerow([r["id"], r["run_order"], r["std_order"], r["seed"],
-                             *[repr(r["actual"][f]) for f in factors], r["state"]])
-        return PlainTextResponse(buffer.getvalue(), media_type="text/csv")
+        rows = [["run_id", "run_order", "std_order", "seed", *factors, "state"]]
+        rows += [[r["id"], r["run_order"], r["std_order"], r["seed"],
+                  *[repr(r["actual"][f]) for f in factors], r["state"]] for r in runs]
+        return csv_download(rows, f"design-{design_id}-runs.csv")
 
     @app.post(f"{api}/designs/{{design_id}}/cancel", dependencies=guard)
     def cancel_design(design_id: Id):
@@ -242,7 +275,9 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
             raise HTTPException(409, f"run {run_id} is {run['state']}"
                                      + ("" if run["external"] else " and not external")
                                      + "; it takes no posted result")
-        queue.record_external(run_id, body.responses, body.curve, body.engine_version)
+        if not queue.record_external(run_id, body.responses, body.curve, body.engine_version):
+            raise HTTPException(409, f"run {run_id} took another result first; this one was "
+                                     "not stored")
         return studies.get_run(database, run_id)
 
     @app.post(f"{api}/designs/{{design_id}}/results", dependencies=guard)
@@ -277,7 +312,10 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     @app.post(f"{api}/runs/{{run_id}}/cancel", dependencies=guard)
     def cancel_run(run_id: Id):
         found(studies.get_run(database, run_id), "run", run_id)
-        queue.cancel_run(run_id)
+        state = queue.cancel_run(run_id)
+        if state in ("succeeded", "failed"):
+            raise HTTPException(409, f"run {run_id} has {state}; a finished run cannot be "
+                                     "cancelled")
         return studies.get_run(database, run_id)
 
     @app.post(f"{api}/runs/{{run_id}}/retry", dependencies=guard)
@@ -300,7 +338,8 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
 
     @app.post(f"{api}/designs/{{design_id}}/analysis", dependencies=guard)
     def analyse_design(design_id: Id, response: str = Query(...),
-                       model: str | None = Query(None), target: float | None = Query(None)):
+                       model: str | None = Query(None),
+                       target: float | None = Query(None, allow_inf_nan=False)):
         design = found(studies.get_design(database, design_id), "design", design_id)
         runs = [r for r in studies.design_runs(database, design_id) if r["responses"]]
         if not runs or any(response not in r["responses"] for r in runs):
@@ -388,6 +427,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
             return HTMLResponse(html_report(content))
         if table not in content["tables"]:
             raise HTTPException(422, f"table: give one of {sorted(content['tables'])}")
-        return PlainTextResponse(csv_table(content["tables"][table]), media_type="text/csv")
+        return csv_text_download(csv_table(content["tables"][table]),
+                                 f"campaign-{campaign_id}-{table}.csv")
 
     return app

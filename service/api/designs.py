@@ -7,12 +7,41 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
+from doe.coding import Factor
 from doe.designs import box_behnken, plackett_burman
 from doe.errors import DataError, DoeError, Problem
 from doe.steepest import equal_step_path
 from service.api.schemas import DesignIn
 from service.workflows.design_factory import make_runs, study_factor
 from storage.studies import DesignSpec
+
+
+def check_user_runs(runs: list[dict[str, float]], chosen: Sequence[Factor]) -> None:
+    """Every run gives every factor of the design, no other column, and a value its
+    scale can code (> 0 on a log10 factor); raises DataError naming each bad cell."""
+    names = {f.name for f in chosen}
+    by_name = {f.name: f for f in chosen}
+    problems = []
+    for i, run in enumerate(runs, start=1):
+        problems += [Problem(i, f"runs[{i}].{n}", "missing: every run gives every factor")
+                     for n in sorted(names - set(run))]
+        problems += [Problem(i, f"runs[{i}].{n}", "not a factor of this design")
+                     for n in sorted(set(run) - names)]
+        problems += [Problem(i, f"runs[{i}].{n}", f"{v!r} is not > 0, as the log10 scale "
+                                                  "of the factor needs")
+                     for n, v in run.items() if n in by_name and by_name[n].scale == "log10"
+                     and not v > 0]
+    if problems:
+        raise DataError(problems)
+
+
+def check_positive_on_log_scale(values: dict[str, float], factors: dict[str, Factor]) -> None:
+    """Held values of log10 factors must be > 0 (``values`` keyed ``hold.NAME``)."""
+    bad = [Problem(None, key, f"{v!r} is not > 0, as the log10 scale of the factor needs")
+           for key, v in values.items() if factors[key.split(".", 1)[1]].scale == "log10"
+           and not v > 0]
+    if bad:
+        raise DataError(bad)
 
 
 def build_design(request: DesignIn, study_factors: Sequence[dict]) -> DesignSpec:
@@ -48,15 +77,13 @@ def build_design(request: DesignIn, study_factors: Sequence[dict]) -> DesignSpec
     else:
         if not request.runs:
             raise DoeError("a 'user' design needs its runs")
+        check_user_runs(request.runs, chosen)
         table = pd.DataFrame(request.runs)
-        absent = [n for n in names if n not in table.columns]
-        if absent:
-            raise DataError([Problem(None, f"runs.{n}", "column missing from the runs")
-                             for n in absent])
         coded = np.column_stack([f.to_coded(table[f.name].to_numpy(dtype=float))
                                  for f in chosen])
     held = {n: float(request.hold.get(n, f.midpoint)) for n, f in factors.items()
             if n not in names}
+    check_positive_on_log_scale({f"hold.{n}": v for n, v in held.items()}, factors)
     runs = make_runs(chosen, coded, held, request.seed, request.randomize)
     parameters |= {"seed": request.seed, "held": held}
     return DesignSpec(request.kind, names, np.asarray(coded, dtype=float).tolist(), runs,

@@ -2,18 +2,66 @@
 
 from __future__ import annotations
 
+import hmac
+import re
+
 from fastapi.responses import JSONResponse
+from fastapi.security import HTTPAuthorizationCredentials
+from sqlalchemy.exc import OperationalError
 
 PROBLEM = "application/problem+json"
+RETRY_AFTER_S = 5
 
 
-def problem(status: int, title: str, detail: str, errors: list[dict] | None = None
-            ) -> JSONResponse:
+def problem(status: int, title: str, detail: str, errors: list[dict] | None = None,
+            headers: dict[str, str] | None = None) -> JSONResponse:
     """An RFC 9457 problem response."""
     body = {"type": "about:blank", "title": title, "status": status, "detail": detail}
     if errors:
         body["errors"] = errors
-    return JSONResponse(body, status_code=status, media_type=PROBLEM)
+    return JSONResponse(body, status_code=status, media_type=PROBLEM, headers=headers)
+
+
+def token_matches(credentials: HTTPAuthorizationCredentials | None, token: str) -> bool:
+    """A bearer token (the scheme in any case, RFC 7235) equal to ``token``, compared in
+    constant time."""
+    if credentials is None or credentials.scheme.lower() != "bearer":
+        return False
+    return hmac.compare_digest(credentials.credentials.encode(), token.encode())
+
+
+def unavailable_reason(error: OperationalError) -> str:
+    """A short reason for a database error: locked, busy, read-only or unreachable."""
+    text = str(error.orig).lower()
+    for words, reason in ((("locked", "busy"), "it is locked by another process"),
+                          (("readonly", "read-only", "read only"), "it is read-only"),
+                          (("disk", "full"), "its disk is full")):
+        if any(w in text for w in words):
+            return reason
+    return "it is unreachable"
+
+
+class JsonOnly:
+    """ASGI middleware: a request body that is not JSON gets 415 (except on the routes
+    in ``raw_body_paths``, which read CSV or text themselves)."""
+
+    def __init__(self, app, raw_body_paths: tuple[str, ...] = ()) -> None:
+        self.app = app
+        self.raw = [re.compile(p) for p in raw_body_paths]
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] == "http" and scope["method"] in ("POST", "PUT", "PATCH") \
+                and not any(p.search(scope["path"]) for p in self.raw):
+            headers = dict(scope["headers"])
+            length = headers.get(b"content-length", b"0")
+            has_body = b"transfer-encoding" in headers or (length.isdigit() and int(length))
+            kind = headers.get(b"content-type", b"").split(b";")[0].strip().lower()
+            if has_body and not (kind == b"application/json" or kind.endswith(b"+json")):
+                return await problem(
+                    415, "Unsupported Media Type",
+                    f"the body must be application/json, not {kind.decode('latin-1') or 'untyped'}",
+                    headers={"Accept-Post": "application/json"})(scope, receive, send)
+        return await self.app(scope, receive, send)
 
 
 class _BodyTooLarge(Exception):

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+import math
+import unicodedata
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Strict as StrictType
 
 from dem_core.simulate import FIDELITIES
 from doe.analysis import DESIGN_KINDS, MODELS
@@ -16,19 +19,44 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
+Number = Annotated[float, StrictType(), AllowInfNan(False)]  # a JSON number: not "1.5", not true
+MIN_RANGE_ULP = 100
+
+
+def name_key(name: str) -> str:
+    """The form under which two names count as the same: NFKC-normalised, case-folded."""
+    return unicodedata.normalize("NFKC", name).casefold()
+
+
+def repeated_names(names: list[str]) -> list[str]:
+    """The names that repeat another one up to case and Unicode normalisation."""
+    seen: dict[str, str] = {}
+    repeats = []
+    for name in names:
+        if name_key(name) in seen:
+            repeats.append(f"{name} (as {seen[name_key(name)]})")
+        seen.setdefault(name_key(name), name)
+    return repeats
+
+
 class FactorIn(Strict):
     """A factor of a study, in SI units."""
 
     name: str = Field(min_length=1, max_length=100, pattern=r"^[^:^, ]+$")
     unit: str = ""
-    low: float
-    high: float
+    low: Number
+    high: Number
     scale: Literal["linear", "log10"] = "linear"
 
     @model_validator(mode="after")
     def _range(self) -> FactorIn:
         if self.high <= self.low:
             raise ValueError(f"high ({self.high:g}) must exceed low ({self.low:g})")
+        ulp = math.ulp(max(abs(self.low), abs(self.high)))
+        if self.high - self.low < MIN_RANGE_ULP * ulp:
+            raise ValueError(f"the range [{self.low!r}, {self.high!r}] is narrower than "
+                             f"{MIN_RANGE_ULP} units in the last place: coded values would "
+                             "be rounding noise")
         if self.scale == "log10" and self.low <= 0:
             raise ValueError("a log10-scaled factor needs low > 0")
         return self
@@ -47,10 +75,10 @@ class StudyIn(Strict):
     @field_validator("factors")
     @classmethod
     def _unique(cls, factors: list[FactorIn]) -> list[FactorIn]:
-        names = [f.name for f in factors]
-        twice = sorted({n for n in names if names.count(n) > 1})
+        twice = repeated_names([f.name for f in factors])
         if twice:
-            raise ValueError(f"duplicate factor names: {', '.join(twice)}")
+            raise ValueError(f"duplicate factor names (up to case and Unicode "
+                             f"normalisation): {', '.join(twice)}")
         return factors
 
 
@@ -62,20 +90,28 @@ class DesignIn(Strict):
     n_runs: int | None = Field(default=None, ge=4, le=24)
     center_points: int = Field(default=3, ge=0, le=50)
     replicates: int = Field(default=1, ge=1, le=10)
-    effects: dict[str, float] = Field(default_factory=dict)
+    effects: dict[str, Number] = Field(default_factory=dict)
     n_steps: int = Field(default=5, ge=2, le=50)
-    runs: list[dict[str, float]] = Field(default_factory=list, max_length=10_000)
-    hold: dict[str, float] = Field(default_factory=dict)
-    seed: int = Field(default=0, ge=0)
+    runs: list[dict[str, Number]] = Field(default_factory=list, max_length=10_000)
+    hold: dict[str, Number] = Field(default_factory=dict)
+    seed: int = Field(default=0, ge=0, le=2**63 - 1)
     randomize: bool = True
     external: bool = False
     max_attempts: int = Field(default=3, ge=1, le=20)
+
+    @field_validator("factors")
+    @classmethod
+    def _unique(cls, factors: list[str] | None) -> list[str] | None:
+        twice = repeated_names(factors or [])
+        if twice:
+            raise ValueError(f"factors named twice: {', '.join(twice)}")
+        return factors
 
 
 class ResultIn(Strict):
     """A result posted for an external run."""
 
-    responses: dict[str, float] = Field(min_length=1)
+    responses: dict[str, Number] = Field(min_length=1)
     curve: dict[str, list[float]] = Field(default_factory=dict)
     engine_version: str = "external"
 

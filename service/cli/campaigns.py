@@ -272,8 +272,16 @@ def _finished(campaign: dict, output: Path | None) -> int:
 
 @client_command
 def cmd_report(client, args) -> int:
-    """``bondcal report``: a campaign's report as HTML, JSON or CSV tables."""
-    for path in write_report(client, args.campaign_id, args.format, Path(args.output)):
+    """``bondcal report``: a campaign's report as HTML, JSON or CSV tables; a folder it
+    cannot write into (a file in the way, no permission, a full disk) ends in one line on
+    stderr and exit status 2."""
+    try:
+        paths = write_report(client, args.campaign_id, args.format, Path(args.output))
+    except OSError as err:
+        print(f"bondcal report: cannot write into --output {args.output}: "
+              f"{err.strerror or err}", file=sys.stderr)
+        return 2
+    for path in paths:
         print(path)
     return 0
 

@@ -9,7 +9,6 @@ writes one of its tables.
 from __future__ import annotations
 
 import base64
-import csv
 import io
 from importlib import resources
 
@@ -23,6 +22,7 @@ import numpy as np
 
 from doe.analysis import jsonable
 from doe.surface import ResponseSurface
+from service.reports.spreadsheet import csv_text
 from service.workflows.calibration import campaign_status, reported_failure, stage_table
 from storage import campaigns, studies
 from storage.database import Database
@@ -122,15 +122,14 @@ def discrepancy_tables(outputs: dict) -> dict[str, list[dict]]:
 
 
 def csv_table(rows: list[dict]) -> str:
-    """One report table as CSV (columns in first-seen order; nested values as text)."""
+    """One report table as CSV (columns in first-seen order; nested values as text;
+    spreadsheet-safe, see :mod:`service.reports.spreadsheet`)."""
     columns = list(dict.fromkeys(k for row in rows for k in row))
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, columns, lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: v if not isinstance(v, dict | list) else repr(v)
-                         for k, v in row.items()})
-    return buffer.getvalue()
+    return csv_text([columns, *([_cell(row.get(k, "")) for k in columns] for row in rows)])
+
+
+def _cell(value) -> object:
+    return repr(value) if isinstance(value, dict | list) else value
 
 
 def _svg(figure) -> str:

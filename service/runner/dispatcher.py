@@ -21,6 +21,7 @@ The loop wakes as soon as a future finishes, and otherwise every ``poll_s``.
 from __future__ import annotations
 
 import functools
+import math
 import time
 import uuid
 from dataclasses import dataclass
@@ -43,6 +44,14 @@ class _InFlight:
     claim: Claim
     future: Future
     renewed_unix_s: float
+
+
+def non_finite(responses: dict) -> str | None:
+    """The first response that is not a finite number (``NAME = value``), or None."""
+    for name, value in responses.items():
+        if not isinstance(value, int | float) or not math.isfinite(value):
+            return f"{name} = {value!r}"
+    return None
 
 
 class Dispatcher(BackgroundLoop):
@@ -96,6 +105,12 @@ class Dispatcher(BackgroundLoop):
             self.progress.pop((run_id, claim.attempt), None)
             if future.status == "finished":
                 output = future.result()
+                bad = non_finite(output.responses)
+                if bad:
+                    self.queue.fail(run_id, claim.attempt, f"the simulator returned a "
+                                    f"non-finite response {bad}; nothing was stored",
+                                    retryable=False)
+                    continue
                 self.queue.complete(run_id, claim.attempt, output.responses, output.curve,
                                     output.bond_breaks, output.engine_version)
                 continue

@@ -13,8 +13,10 @@ finds its compiled kernels again after a restart.
 
 from __future__ import annotations
 
+import ipaddress
 import os
 import re
+import socket
 from pathlib import Path
 
 import dask
@@ -71,8 +73,18 @@ TLS_FILES = {"ca_file": "BONDCAL_DASK_TLS_CA_FILE", "cert": "BONDCAL_DASK_TLS_CE
 
 
 def is_loopback(host: str) -> bool:
-    """Is ``host`` a loopback address (127.0.0.0/8, ``::1``, ``localhost``)?"""
-    return host in ("localhost", "::1") or host.startswith("127.")
+    """Is ``host`` a loopback address (127.0.0.0/8, ``::1``), or a name that resolves to
+    loopback addresses only? A name that does not resolve is not loopback."""
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        pass
+    try:
+        addresses = {info[4][0] for info in socket.getaddrinfo(host, None)}
+    except (OSError, UnicodeError):
+        return False
+    return bool(addresses) and all(
+        ipaddress.ip_address(a.split("%")[0]).is_loopback for a in addresses)
 
 
 def security_for(address: str) -> Security | None:

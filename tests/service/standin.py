@@ -27,6 +27,8 @@ def simulate(request: SimulationRequest, progress) -> SimulationOutput:
         raise SimulationError(f"non-finite velocity at step 812 (run {request.run_id})")
     if a == -0.75:
         raise RuntimeError("scratch disk full")
+    if a == 0.125:
+        return SimulationOutput({"Fb_N": float("nan"), "work_j": 1.0}, engine_version="standin-1")
     markers = os.environ.get("BONDCAL_STANDIN_MARKERS")
     if markers:
         tag = int(request.actual.get("tag", 0))

@@ -1,33 +1,46 @@
-"""Property-based requests over the OpenAPI spec (schemathesis): no 5xx response.
+"""Property-based requests over the OpenAPI spec (schemathesis): no 5xx response, and
+every 4xx a problem body.
 
-Every operation of the live server's spec gets ``MAX_EXAMPLES`` generated
-requests (valid and invalid bodies, paths and queries), derandomised so that
-every run sends the same requests.  The event stream is
+Every operation of the live server's spec gets ``MAX_EXAMPLES`` generated requests that
+fit the spec and ``MAX_NEGATIVE`` that break it (schemathesis' negative mode: wrong types,
+missing fields, out-of-range values, as ``test_hostile.py`` sends by hand), derandomised
+so that every run sends the same requests.  The event stream is
 left out: it stays open by design until its design finishes; it has a test of
 its own.
 """
 
 import schemathesis
 from hypothesis import HealthCheck, given, settings
+from hypothesis.errors import Unsatisfiable
+from schemathesis.generation import GenerationMode
 
 from tests.service.server import start_server
 
 MAX_EXAMPLES = 30
+MAX_NEGATIVE = 15
+PROBLEM = "application/problem+json"
 
 
-def fuzz(operation, base: str, failures: list) -> None:
-    """Send generated requests to one operation; keep every 5xx."""
+def fuzz(operation, base: str, failures: list, mode: GenerationMode, examples: int) -> None:
+    """Send generated requests to one operation; keep every 5xx and every 4xx that is not
+    a problem body."""
 
-    @given(case=operation.as_strategy())
-    @settings(max_examples=MAX_EXAMPLES, deadline=None, database=None, derandomize=True,
+    @given(case=operation.as_strategy(generation_mode=mode))
+    @settings(max_examples=examples, deadline=None, database=None, derandomize=True,
               suppress_health_check=list(HealthCheck))
     def call(case):
         response = case.call(base_url=base, timeout=30)
-        if response.status_code >= 500:
-            failures.append((operation.label, case.path_parameters, case.body,
+        plain_4xx = (400 <= response.status_code < 500
+                     and not response.headers.get("content-type", "").startswith(PROBLEM))
+        if response.status_code >= 500 or plain_4xx:
+            failures.append((mode.value, operation.label, case.path_parameters, case.body,
                              response.status_code, response.text[:300]))
 
-    call()
+    try:
+        call()
+    except Unsatisfiable:
+        # negative mode: an operation with nothing to break (no body, no parameter)
+        assert mode is GenerationMode.NEGATIVE, operation.label
 
 
 def test_no_generated_request_makes_the_server_fail(tmp_path):
@@ -39,7 +52,8 @@ def test_no_generated_request_makes_the_server_fail(tmp_path):
                       if not result.ok().path.endswith("/events")]
         assert len(operations) >= 15
         for operation in operations:
-            fuzz(operation, base, failures)
+            fuzz(operation, base, failures, GenerationMode.POSITIVE, MAX_EXAMPLES)
+            fuzz(operation, base, failures, GenerationMode.NEGATIVE, MAX_NEGATIVE)
     finally:
         process.terminate()
         process.wait(timeout=30)

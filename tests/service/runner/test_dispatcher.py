@@ -82,6 +82,23 @@ def test_every_run_succeeds_once_and_a_blow_up_fails_with_its_reason(database, c
     assert len(results_of(database, design)) == len(values) - 1
 
 
+def test_a_non_finite_response_fails_the_run_with_its_reason_and_stores_nothing(database,
+                                                                             client):
+    design = queue_design(database, [0.125, 0.0])
+    queue = RunQueue(database, lease_s=5, backoff_base_s=0.1)
+    dispatcher = Dispatcher(queue, client, STANDIN, poll_s=0.05)
+    dispatcher.start()
+    try:
+        wait_until(finished(queue, design, 2), 60, dispatcher)
+    finally:
+        dispatcher.stop()
+    runs = {r["coded"]["A"]: r for r in design_runs(database, design)}
+    assert runs[0.125]["state"] == "failed" and runs[0.125]["attempt"] == 1
+    assert "non-finite response Fb_N = nan" in runs[0.125]["last_error"]
+    assert runs[0.0]["state"] == "succeeded"
+    assert len(results_of(database, design)) == 1
+
+
 def test_kill_9_of_a_worker_mid_batch_retries_that_run_on_attempt_2(database, client):
     design = queue_design(database, [round(-1 + 0.2 * i, 3) for i in range(10)])
     queue = RunQueue(database, lease_s=5, backoff_base_s=0.1)
