@@ -130,7 +130,7 @@ STAGE_KEYS = {"screening": "screening", "ascent": "ascent", "box-behnken": "box_
 def stage_fidelity(study: dict, settings: dict, stage: str) -> str | None:
     """The specimen resolution of ``stage``'s runs: the stage's own ``fidelity``, else the
     study's (None when neither names one: the simulator's default)."""
-    own = settings[STAGE_KEYS[stage]].get("fidelity")
+    own = (settings.get(STAGE_KEYS[stage]) or {}).get("fidelity")
     return own or (study.get("specimen") or {}).get("fidelity")
 
 
@@ -138,7 +138,8 @@ def stage_seeds(settings: dict, stage: str) -> list[int]:
     """The calibration packings ``stage`` runs every point on: the first ``specimens``
     of them (the verification re-runs the Box–Behnken stage's)."""
     key = "box_behnken" if stage == "verification" else STAGE_KEYS[stage]
-    count = (settings[key].get("blocks") or settings[key].get("specimens")
+    own = settings.get(key) or {}
+    count = (own.get("blocks") or own.get("specimens")
              or settings["specimens"])
     return specimen_seeds(settings)[:count]
 
@@ -153,7 +154,7 @@ def _design(kind: str, stage: str, chosen: list[Factor], coded, held: dict, stud
                      None if point_seeds else seeds, point_seeds)
     fidelity = stage_fidelity(study, settings, stage)
     overrides = dict(parameters.pop("study_overrides", {}))
-    if settings[STAGE_KEYS[stage]].get("fidelity"):
+    if (settings.get(STAGE_KEYS[stage]) or {}).get("fidelity"):
         overrides["specimen"] = {"fidelity": fidelity}
     extra = {"study_overrides": overrides} if overrides else {}
     return DesignSpec(kind, [f.name for f in chosen], np.asarray(coded, float).tolist(), runs,

@@ -30,8 +30,9 @@ def fuzz(operation, base: str, failures: list, mode: GenerationMode, examples: i
               suppress_health_check=list(HealthCheck))
     def call(case):
         response = case.call(base_url=base, timeout=30)
-        plain_4xx = (400 <= response.status_code < 500
-                     and not response.headers.get("content-type", "").startswith(PROBLEM))
+        kind = response.headers.get("content-type") or ""
+        kind = kind if isinstance(kind, str) else ",".join(kind)  # schemathesis: a list
+        plain_4xx = 400 <= response.status_code < 500 and not kind.startswith(PROBLEM)
         if response.status_code >= 500 or plain_4xx:
             failures.append((mode.value, operation.label, case.path_parameters, case.body,
                              response.status_code, response.text[:300]))
