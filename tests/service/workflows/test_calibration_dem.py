@@ -78,7 +78,7 @@ def test_the_campaign_runs_every_stage_and_verifies_within_5_percent(campaign):
     assert failure["n"] == 2 and failure["intended_mode"] == "flexural tension at mid-span"
     assert sum(failure["modes"].values()) == 2
     assert all(r["failed"] for r in outputs["verification"]["runs"])
-    assert outputs["timing"]["first_speed_m_s"] > 0
+    assert all(t["first_speed_m_s"] > 0 for t in outputs["timing"]["by_fidelity"].values())
     tension = outputs["validation"][0]
     assert tension["name"] == "axial tension" and tension["mean"] > 0
     provenance = report["tables"]["provenance"]
