@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+import math
+import unicodedata
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Strict as StrictType
 
+from dem_core.simulate import FIDELITIES
 from doe.analysis import DESIGN_KINDS, MODELS
 
 
@@ -15,19 +19,44 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
+Number = Annotated[float, StrictType(), AllowInfNan(False)]  # a JSON number: not "1.5", not true
+MIN_RANGE_ULP = 100
+
+
+def name_key(name: str) -> str:
+    """The form under which two names count as the same: NFKC-normalised, case-folded."""
+    return unicodedata.normalize("NFKC", name).casefold()
+
+
+def repeated_names(names: list[str]) -> list[str]:
+    """The names that repeat another one up to case and Unicode normalisation."""
+    seen: dict[str, str] = {}
+    repeats = []
+    for name in names:
+        if name_key(name) in seen:
+            repeats.append(f"{name} (as {seen[name_key(name)]})")
+        seen.setdefault(name_key(name), name)
+    return repeats
+
+
 class FactorIn(Strict):
     """A factor of a study, in SI units."""
 
     name: str = Field(min_length=1, max_length=100, pattern=r"^[^:^, ]+$")
     unit: str = ""
-    low: float
-    high: float
+    low: Number
+    high: Number
     scale: Literal["linear", "log10"] = "linear"
 
     @model_validator(mode="after")
     def _range(self) -> FactorIn:
         if self.high <= self.low:
             raise ValueError(f"high ({self.high:g}) must exceed low ({self.low:g})")
+        ulp = math.ulp(max(abs(self.low), abs(self.high)))
+        if self.high - self.low < MIN_RANGE_ULP * ulp:
+            raise ValueError(f"the range [{self.low!r}, {self.high!r}] is narrower than "
+                             f"{MIN_RANGE_ULP} units in the last place: coded values would "
+                             "be rounding noise")
         if self.scale == "log10" and self.low <= 0:
             raise ValueError("a log10-scaled factor needs low > 0")
         return self
@@ -46,10 +75,10 @@ class StudyIn(Strict):
     @field_validator("factors")
     @classmethod
     def _unique(cls, factors: list[FactorIn]) -> list[FactorIn]:
-        names = [f.name for f in factors]
-        twice = sorted({n for n in names if names.count(n) > 1})
+        twice = repeated_names([f.name for f in factors])
         if twice:
-            raise ValueError(f"duplicate factor names: {', '.join(twice)}")
+            raise ValueError(f"duplicate factor names (up to case and Unicode "
+                             f"normalisation): {', '.join(twice)}")
         return factors
 
 
@@ -61,20 +90,28 @@ class DesignIn(Strict):
     n_runs: int | None = Field(default=None, ge=4, le=24)
     center_points: int = Field(default=3, ge=0, le=50)
     replicates: int = Field(default=1, ge=1, le=10)
-    effects: dict[str, float] = Field(default_factory=dict)
+    effects: dict[str, Number] = Field(default_factory=dict)
     n_steps: int = Field(default=5, ge=2, le=50)
-    runs: list[dict[str, float]] = Field(default_factory=list, max_length=10_000)
-    hold: dict[str, float] = Field(default_factory=dict)
-    seed: int = Field(default=0, ge=0)
+    runs: list[dict[str, Number]] = Field(default_factory=list, max_length=10_000)
+    hold: dict[str, Number] = Field(default_factory=dict)
+    seed: int = Field(default=0, ge=0, le=2**63 - 1)
     randomize: bool = True
     external: bool = False
     max_attempts: int = Field(default=3, ge=1, le=20)
+
+    @field_validator("factors")
+    @classmethod
+    def _unique(cls, factors: list[str] | None) -> list[str] | None:
+        twice = repeated_names(factors or [])
+        if twice:
+            raise ValueError(f"factors named twice: {', '.join(twice)}")
+        return factors
 
 
 class ResultIn(Strict):
     """A result posted for an external run."""
 
-    responses: dict[str, float] = Field(min_length=1)
+    responses: dict[str, Number] = Field(min_length=1)
     curve: dict[str, list[float]] = Field(default_factory=dict)
     engine_version: str = "external"
 
@@ -92,7 +129,21 @@ class AnalysisIn(Strict):
     alpha: float = Field(default=0.05, gt=0, lt=1)
 
 
-class ScreeningIn(Strict):
+class StageFidelity(Strict):
+    """A stage's specimen resolution (``fidelity``; the study's when unset), so that a
+    campaign can screen coarse and calibrate fine."""
+
+    fidelity: Literal[tuple(FIDELITIES)] | None = None  # type: ignore[valid-type]
+
+
+class StagePackings(StageFidelity):
+    """A design stage's resolution and how many of the calibration packings (the first
+    ``specimens``; all of them when unset) it runs each point on."""
+
+    specimens: int | None = Field(default=None, ge=1, le=20)
+
+
+class ScreeningIn(StagePackings):
     """Stage 1: the Plackett–Burman screening and the rule that picks significant factors."""
 
     n_runs: int | None = Field(default=None, ge=8, le=24)
@@ -109,7 +160,7 @@ class ScreeningIn(Strict):
         return self
 
 
-class AscentIn(Strict):
+class AscentIn(StagePackings):
     """Stage 2: the path toward the target and the values of the factors left out of it."""
 
     method: Literal["equal-step", "first-order"] = "equal-step"
@@ -120,10 +171,20 @@ class AscentIn(Strict):
     hold: dict[str, float] = Field(default_factory=dict)
 
 
-class BoxBehnkenIn(Strict):
-    """Stage 3: the Box–Behnken design's model (``reduced``: backward elimination)."""
+class BoxBehnkenIn(StagePackings):
+    """Stage 3: the Box–Behnken design's model (``reduced``: backward elimination), and
+    ``blocks``: split the design into that many orthogonal blocks, each run on one
+    calibration packing, instead of running every point on every packing."""
 
     model: Literal["quadratic", "reduced"] = "quadratic"
+    blocks: int | None = Field(default=None, ge=2, le=3)
+
+    @model_validator(mode="after")
+    def _one_packing_rule(self) -> BoxBehnkenIn:
+        if self.blocks is not None and self.specimens is not None:
+            raise ValueError("box_behnken: give blocks (one packing per block) or specimens "
+                             "(every point on each), not both")
+        return self
 
 
 class OptimisationIn(Strict):
@@ -133,8 +194,8 @@ class OptimisationIn(Strict):
     n_starts: int = Field(default=32, ge=4, le=512)
 
 
-class VerificationIn(Strict):
-    """Stage 5: packings beyond the calibration's own at which the optimum is re-run."""
+class VerificationIn(StageFidelity):
+    """Stage 5: packings beyond the Box–Behnken stage's own at which the optimum is re-run."""
 
     extra_specimens: int = Field(default=2, ge=0, le=50)
 
@@ -163,6 +224,18 @@ class CampaignIn(Strict):
     optimisation: OptimisationIn = Field(default_factory=OptimisationIn)
     verification: VerificationIn = Field(default_factory=VerificationIn)
     validation: list[ValidationIn] | None = None
+
+    @model_validator(mode="after")
+    def _stage_packings(self) -> CampaignIn:
+        for stage in ("screening", "ascent", "box_behnken"):
+            field, count = "specimens", getattr(self, stage).specimens
+            if stage == "box_behnken" and self.box_behnken.blocks is not None:
+                field, count = "blocks", self.box_behnken.blocks
+            if count is not None and count > self.specimens:
+                raise ValueError(f"{stage}.{field} ({count}) exceeds the campaign's "
+                                 f"specimens ({self.specimens}): a stage runs a subset of "
+                                 "the calibration packings")
+        return self
 
 
 class ConditionIn(Strict):

@@ -9,7 +9,6 @@ writes one of its tables.
 from __future__ import annotations
 
 import base64
-import csv
 import io
 from importlib import resources
 
@@ -23,27 +22,12 @@ import numpy as np
 
 from doe.analysis import jsonable
 from doe.surface import ResponseSurface
-from service.workflows.calibration import campaign_status
+from service.reports.spreadsheet import csv_text
+from service.workflows.calibration import campaign_status, reported_failure, stage_table
 from storage import campaigns, studies
 from storage.database import Database
 
 TEMPLATES = resources.files("service.reports") / "templates"
-
-
-def failed(run: dict) -> bool | None:
-    """Did the specimen fail? The run's ``failed`` response where its simulator reports one;
-    otherwise bonds broken and the force below half its peak at the end of the curve.
-
-    None when the run has neither; False means it reached the travel limit unbroken.
-    """
-    responses = run.get("responses") or {}
-    if "failed" in responses:
-        return bool(responses["failed"])
-    force = (run.get("curve") or {}).get("force_n")
-    if not force:
-        return None
-    broken = sum((run.get("bond_breaks") or {}).values())
-    return bool(broken > 0 and force[-1] < 0.5 * max(force))
 
 
 def _provenance(run: dict, stage: str) -> dict:
@@ -56,7 +40,7 @@ def _provenance(run: dict, stage: str) -> dict:
             "time_step_s": diagnostics.get("time_step_s"),
             "particles": diagnostics.get("particles"), "bonds": diagnostics.get("bonds"),
             "bonds_broken": sum(broken.values()) if broken else None,
-            "failed": failed(run),
+            "failed": reported_failure(run),
             "failure_mode": (diagnostics.get("failure") or {}).get("mode"),
             "quasi_static": (diagnostics.get("quasi_static") or {}).get("met"),
             "kinetic_to_work_ratio": diagnostics.get("kinetic_to_work_ratio"),
@@ -82,6 +66,8 @@ def campaign_report(db: Database, campaign_id: int) -> dict:
                                    "displacement_m": curve["displacement_m"],
                                    "force_n": curve["force_n"]})
     tables: dict[str, list[dict]] = {"provenance": provenance}
+    if not campaign["settings"].get("workflow"):
+        tables["stage_resolution"] = stage_table(study, campaign["settings"])
     screening = outputs.get("screening")
     if screening:
         tables["screening_runs"] = screening["table"]
@@ -136,15 +122,14 @@ def discrepancy_tables(outputs: dict) -> dict[str, list[dict]]:
 
 
 def csv_table(rows: list[dict]) -> str:
-    """One report table as CSV (columns in first-seen order; nested values as text)."""
+    """One report table as CSV (columns in first-seen order; nested values as text;
+    spreadsheet-safe, see :mod:`service.reports.spreadsheet`)."""
     columns = list(dict.fromkeys(k for row in rows for k in row))
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, columns, lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: v if not isinstance(v, dict | list) else repr(v)
-                         for k, v in row.items()})
-    return buffer.getvalue()
+    return csv_text([columns, *([_cell(row.get(k, "")) for k in columns] for row in rows)])
+
+
+def _cell(value) -> object:
+    return repr(value) if isinstance(value, dict | list) else value
 
 
 def _svg(figure) -> str:
