@@ -50,6 +50,21 @@ def finished(queue, design, n):
                        if k in ("succeeded", "failed", "cancelled")) == n
 
 
+def run_to_the_end(database, client, coded_a: list[float], backoff_base_s: float
+                   ) -> tuple[int, dict]:
+    """Queue a design of ``coded_a`` points, dispatch it until every run has finished, and
+    return the design and its runs by coded A."""
+    design = queue_design(database, coded_a)
+    queue = RunQueue(database, lease_s=5, backoff_base_s=backoff_base_s)
+    dispatcher = Dispatcher(queue, client, STANDIN, poll_s=0.05)
+    dispatcher.start()
+    try:
+        wait_until(finished(queue, design, len(coded_a)), 60, dispatcher)
+    finally:
+        dispatcher.stop()
+    return design, {r["coded"]["A"]: r for r in design_runs(database, design)}
+
+
 MARKERS = Path(tempfile.mkdtemp(prefix="bondcal-markers-"))
 
 
@@ -84,15 +99,7 @@ def test_every_run_succeeds_once_and_a_blow_up_fails_with_its_reason(database, c
 
 def test_a_non_finite_response_fails_the_run_with_its_reason_and_stores_nothing(database,
                                                                              client):
-    design = queue_design(database, [0.125, 0.0])
-    queue = RunQueue(database, lease_s=5, backoff_base_s=0.1)
-    dispatcher = Dispatcher(queue, client, STANDIN, poll_s=0.05)
-    dispatcher.start()
-    try:
-        wait_until(finished(queue, design, 2), 60, dispatcher)
-    finally:
-        dispatcher.stop()
-    runs = {r["coded"]["A"]: r for r in design_runs(database, design)}
+    design, runs = run_to_the_end(database, client, [0.125, 0.0], backoff_base_s=0.1)
     assert runs[0.125]["state"] == "failed" and runs[0.125]["attempt"] == 1
     assert "non-finite response Fb_N = nan" in runs[0.125]["last_error"]
     assert runs[0.0]["state"] == "succeeded"
@@ -123,15 +130,7 @@ def test_kill_9_of_a_worker_mid_batch_retries_that_run_on_attempt_2(database, cl
 
 
 def test_infrastructure_errors_are_retried_then_fail_with_the_message(database, client):
-    design = queue_design(database, [-0.75, 0.0])
-    queue = RunQueue(database, lease_s=5, backoff_base_s=0.05)
-    dispatcher = Dispatcher(queue, client, STANDIN, poll_s=0.05)
-    dispatcher.start()
-    try:
-        wait_until(finished(queue, design, 2), 60, dispatcher)
-    finally:
-        dispatcher.stop()
-    runs = {r["coded"]["A"]: r for r in design_runs(database, design)}
+    _design, runs = run_to_the_end(database, client, [-0.75, 0.0], backoff_base_s=0.05)
     assert runs[-0.75]["state"] == "failed" and runs[-0.75]["attempt"] == 3
     assert "RuntimeError: scratch disk full; gave up after 3 attempts" == \
         runs[-0.75]["last_error"]
