@@ -35,11 +35,11 @@ def check_user_runs(runs: list[dict[str, float]], chosen: Sequence[Factor]) -> N
         raise DataError(problems)
 
 
-def check_positive_on_log_scale(values: dict[str, float], factors: dict[str, Factor]) -> None:
-    """Held values of log10 factors must be > 0 (``values`` keyed ``hold.NAME``)."""
-    bad = [Problem(None, key, f"{v!r} is not > 0, as the log10 scale of the factor needs")
-           for key, v in values.items() if factors[key.split(".", 1)[1]].scale == "log10"
-           and not v > 0]
+def check_held_values(held: dict[str, float], factors: dict[str, Factor]) -> None:
+    """Held values of log10 factors must be > 0; raises DataError naming ``hold.NAME``."""
+    bad = [Problem(None, f"hold.{n}", f"{v!r} is not > 0, as the log10 scale of the factor "
+                                      "needs")
+           for n, v in held.items() if factors[n].scale == "log10" and not v > 0]
     if bad:
         raise DataError(bad)
 
@@ -83,7 +83,7 @@ def build_design(request: DesignIn, study_factors: Sequence[dict]) -> DesignSpec
                                  for f in chosen])
     held = {n: float(request.hold.get(n, f.midpoint)) for n, f in factors.items()
             if n not in names}
-    check_positive_on_log_scale({f"hold.{n}": v for n, v in held.items()}, factors)
+    check_held_values(held, factors)
     runs = make_runs(chosen, coded, held, request.seed, request.randomize)
     parameters |= {"seed": request.seed, "held": held}
     return DesignSpec(request.kind, names, np.asarray(coded, dtype=float).tolist(), runs,

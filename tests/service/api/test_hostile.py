@@ -65,6 +65,15 @@ def test_a_user_design_with_a_bad_row_is_refused_whole(server, request, run, fie
     assert designs == []
 
 
+def test_a_held_value_at_or_below_zero_on_a_log10_factor_is_refused(server, request):
+    study = new_study(server, request.node.name)
+    reply = httpx.post(f"{server}{API}/studies/{study['id']}/designs",
+                       json={"kind": "box-behnken", "factors": ["A", "B", "C"],
+                             "hold": {"H": -1.0}})
+    body = assert_problem(reply, 422, "log10")
+    assert [e["field"] for e in body["errors"]] == ["hold.H"]
+
+
 @pytest.mark.parametrize("target", ["nan", "inf", "-inf"])
 def test_a_non_finite_analysis_target_is_refused(server, request, target):
     study = new_study(server, request.node.name)

@@ -78,15 +78,7 @@ def client():
 
 def test_every_run_succeeds_once_and_a_blow_up_fails_with_its_reason(database, client):
     values = [-1.0, 0.0, 1.0, 0.5, -0.5, 0.25, 0.75, -0.25]
-    design = queue_design(database, values)
-    queue = RunQueue(database, lease_s=5, backoff_base_s=0.1)
-    dispatcher = Dispatcher(queue, client, STANDIN, poll_s=0.05)
-    dispatcher.start()
-    try:
-        wait_until(finished(queue, design, len(values)), 60, dispatcher)
-    finally:
-        dispatcher.stop()
-    runs = {r["coded"]["A"]: r for r in design_runs(database, design)}
+    design, runs = run_to_the_end(database, client, values, backoff_base_s=0.1)
     assert runs[0.5]["state"] == "failed"
     assert "non-finite velocity at step 812" in runs[0.5]["last_error"]
     assert runs[0.5]["attempt"] == 1
