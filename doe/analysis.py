@@ -185,52 +185,101 @@ def optimize_table(table: pd.DataFrame, response: str, factors: Sequence[str],
                    levels: Sequence[Factor] | None = None, lower: float | None = None,
                    upper: float | None = None, n_starts: int = 32, seed: int = 0,
                    max_solutions: int = 10, blocks: str | None = None,
-                   units: Units = "auto") -> dict:
+                   units: Units = "auto", near: dict[str, float] | None = None) -> dict:
     """Fit the response surface, then optimise the desirability of ``goal``.
 
     Limits default to the observed range of the response, widened to include
     the target (Design-Expert's default).  With ``blocks`` on a balanced block
     design the prediction intervals are for a new block (a new specimen
-    packing); ``prediction_interval_for`` says which interval was given.
+    packing); ``prediction_interval_for`` says which interval was given. ``near``
+    (coded settings): the one solution nearest them (:func:`doe.optimize.optimize`).
+    One response of :func:`optimize_responses`, with its predictions unwrapped.
     """
-    if goal == "target" and target is None:
-        raise DoeError("a target goal needs --target VALUE")
+    out = optimize_responses(table, [{"response": response, "goal": goal, "target": target,
+                                      "lower": lower, "upper": upper}], factors, design,
+                             model, levels, n_starts, seed, max_solutions, blocks, units,
+                             near)
+    for s in out["solutions"]:
+        s["predicted"] = s["predicted"][response]
+        s["prediction_interval"] = (s["prediction_interval"] or {}).get(response)
+    (only,) = out.pop("goals")
+    return {**out, "response": response, "goal": goal, "target": target,
+            "limits": [only["lower"], only["upper"]], "fit": out["fit"][response],
+            "model_terms": out["model_terms"][response],
+            "prediction_interval_for": out["prediction_interval_for"][response]}
+
+
+def optimize_responses(table: pd.DataFrame, goals: Sequence[dict], factors: Sequence[str],
+                       design: DesignKind = "auto", model: str | None = None,
+                       levels: Sequence[Factor] | None = None, n_starts: int = 32,
+                       seed: int = 0, max_solutions: int = 10, blocks: str | None = None,
+                       units: Units = "auto", near: dict[str, float] | None = None) -> dict:
+    """Fit a surface per response, then optimise the overall (Derringer–Suich) desirability
+    of the ``goals``: each ``{"response", "goal" (target, maximize, minimize, in-range),
+    "target", "lower", "upper", "weight_lower", "weight_upper", "importance"}``.
+
+    A goal's limits default to the observed range of its response, widened to include its
+    target (Design-Expert's default); a target outside limits that were given is refused.
+    """
+    if not goals:
+        raise DoeError("optimisation needs at least one goal")
     check_factor_levels(table, factors)
-    check_response(table, response)
+    for g in goals:
+        check_response(table, g["response"])
+        if g["goal"] == "target" and g.get("target") is None:
+            raise DoeError(f"the goal for {g['response']!r} is a target, but no target "
+                           "value is given (--target VALUE)")
     coded, _ = code_factor_columns(table, factors, levels, units)
     kind = detect_design(coded, factors) if design == "auto" else design
     if kind in ("plackett-burman", "steepest-ascent"):
         raise DoeError(f"optimisation needs a factorial or response-surface design, not {kind}")
     check: DesignCheck = check_design(coded, factors, kind)
-    fit = _fit_response_surface(coded, factors, response, model or _default_model(kind),
-                                levels, blocks, largest=_largest_model(kind))
-    y = coded[response].to_numpy(dtype=float)
-    lo = float(np.min(y)) if lower is None else lower
-    hi = float(np.max(y)) if upper is None else upper
-    notes = [] if fit.between_blocks_note is None else [fit.between_blocks_note]
-    if goal == "target":
-        if not np.min(y) <= target <= np.max(y):
-            notes.append(f"the target {target:g} lies outside the observed responses "
-                         f"[{np.min(y):g}, {np.max(y):g}]: the model extrapolates")
-        if (lower is not None and target < lower) or (upper is not None and target > upper):
-            raise DoeError(f"the target {target:g} lies outside the limits given "
-                           f"[{lo:g}, {hi:g}]")
-        lo, hi = min(lo, target), max(hi, target)
-    result = optimize({response: fit.surface}, [Goal(response, goal, lo, hi, target)],
-                      factors=factors, levels=fit.levels, n_starts=n_starts, seed=seed,
-                      max_solutions=max_solutions)
+    fits, limits, notes = {}, [], []
+    for g in goals:
+        response = g["response"]
+        if response not in fits:
+            fits[response] = _fit_response_surface(
+                coded, factors, response, model or _default_model(kind), levels, blocks,
+                largest=_largest_model(kind))
+            if fits[response].between_blocks_note is not None:
+                notes.append(fits[response].between_blocks_note)
+        y = coded[response].to_numpy(dtype=float)
+        lower, upper, target = g.get("lower"), g.get("upper"), g.get("target")
+        lo = float(np.min(y)) if lower is None else lower
+        hi = float(np.max(y)) if upper is None else upper
+        if g["goal"] == "target":
+            if not np.min(y) <= target <= np.max(y):
+                notes.append(f"the target {target:g} for {response} lies outside the "
+                             f"observed responses [{np.min(y):g}, {np.max(y):g}]: the model "
+                             "extrapolates")
+            if (lower is not None and target < lower) or (upper is not None and target > upper):
+                raise DoeError(f"the target {target:g} for {response} lies outside the "
+                               f"limits given [{lo:g}, {hi:g}]")
+            lo, hi = min(lo, target), max(hi, target)
+        limits.append(Goal(response, g["goal"], lo, hi, target,
+                           g.get("weight_lower", 1.0), g.get("weight_upper", 1.0),
+                           g.get("importance", 3.0)))
+    result = optimize({r: f.surface for r, f in fits.items()}, limits, factors=factors,
+                      levels=next(iter(fits.values())).levels, n_starts=n_starts, seed=seed,
+                      max_solutions=max_solutions, near=near)
     solutions = []
     for s in result.solutions:
-        item = {"coded": s.coded, "predicted": s.predicted[response],
-                "prediction_interval": (s.prediction_interval or {}).get(response),
-                "desirability": s.desirability, "variance_factor": s.variance_factor,
-                "robust": s.robust}
+        item = {"coded": s.coded, "predicted": s.predicted,
+                "prediction_interval": s.prediction_interval,
+                "desirability": s.desirability,
+                "individual_desirability": s.individual_desirability,
+                "variance_factor": s.variance_factor, "robust": s.robust}
         if s.actual is not None:
             item["actual"] = s.actual
         solutions.append(item)
-    return jsonable({"design": kind, "response": response, "goal": goal, "target": target,
-                     "limits": [lo, hi], "design_check": check.as_dict(),
-                     "fit": fit.statistics.as_dict(), "model_terms": fit.term_names,
-                     "solutions": solutions, "prediction_interval_for": _interval_kind(fit),
-                     "many_exact": result.many_exact,
-                     "notes": notes + result.notes})
+    return jsonable({"design": kind, "design_check": check.as_dict(),
+                     "goals": [{"response": g.response, "goal": g.kind, "target": g.target,
+                                "lower": g.lower, "upper": g.upper,
+                                "weight_lower": g.weight_lower,
+                                "weight_upper": g.weight_upper, "importance": g.importance}
+                               for g in limits],
+                     "fit": {r: f.statistics.as_dict() for r, f in fits.items()},
+                     "model_terms": {r: f.term_names for r, f in fits.items()},
+                     "solutions": solutions,
+                     "prediction_interval_for": {r: _interval_kind(f) for r, f in fits.items()},
+                     "many_exact": result.many_exact, "notes": notes + result.notes})

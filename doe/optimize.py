@@ -183,11 +183,15 @@ def optimize(surfaces: Mapping[str, ResponseSurface], goals: Sequence[Goal],
              factors: Sequence[str] | None = None,
              bounds: Mapping[str, tuple[float, float]] | None = None,
              levels: Sequence[Factor] | None = None, n_starts: int = 32, seed: int = 0,
-             alpha: float = 0.05, max_solutions: int = 10) -> OptimizationResult:
+             alpha: float = 0.05, max_solutions: int = 10,
+             near: Mapping[str, float] | None = None) -> OptimizationResult:
     """Maximise overall desirability over the coded box; return ranked solutions.
 
     ``bounds`` default to the design region [−1, +1] for every factor.
     ``levels`` adds actual-unit settings.  Deterministic for a given ``seed``.
+    ``near`` (coded): one solution instead, the point meeting the target goals that lies
+    nearest it (a correction that should move the settings as little as possible); a
+    search from it when the target cannot be met exactly.
     """
     if not goals:
         raise DoeError("optimisation needs at least one goal")
@@ -198,6 +202,14 @@ def optimize(surfaces: Mapping[str, ResponseSurface], goals: Sequence[Goal],
     box = np.array([(bounds or {}).get(f, (-1.0, 1.0)) for f in factors], dtype=float)
     if np.any(box[:, 1] <= box[:, 0]):
         raise DoeError("each factor bound needs low < high")
+    if near is not None:
+        start = np.clip(np.array([near[f] for f in factors], float), box[:, 0], box[:, 1])
+        x = _polish(problem, start, box)
+        if problem.overall(x) < 1 - EXACT:
+            x = _polish(problem, _search(problem, x, box), box)
+        return OptimizationResult([_solution(problem, x, levels, alpha, robust=False)], False,
+                                  ["the solution nearest the given settings that meets the "
+                                   "goals"])
     starts = qmc.scale(qmc.Sobol(len(factors), scramble=True, seed=seed).random(n_starts),
                        box[:, 0], box[:, 1])
     starts = np.vstack([box.mean(axis=1), starts])

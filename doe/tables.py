@@ -24,13 +24,14 @@ def read_raw_csv(path: str | Path) -> pd.DataFrame:
     return parse_csv_text(text, str(path))
 
 
-def parse_csv_text(text: str, label: str = "the CSV") -> pd.DataFrame:
+def parse_csv_text(text: str, label: str = "the CSV", delimiter: str = ",") -> pd.DataFrame:
     """All cells as text, duplicate header names kept (so that they can be reported).
 
     Blank lines are skipped; a row whose cell count differs from the header's, an
     empty table and a header without rows are refused.
     """
-    rows = [r for r in csv.reader(io.StringIO(text)) if any(cell.strip() for cell in r)]
+    rows = [r for r in csv.reader(io.StringIO(text), delimiter=delimiter)
+            if any(cell.strip() for cell in r)]
     if not rows:
         raise DataError([Problem(None, None, f"{label} is empty")])
     header = [h.strip() for h in rows[0]]

@@ -32,8 +32,12 @@ class Base(DeclarativeBase):
     type_annotation_map: ClassVar[dict] = {dict[str, Any]: JSON, list[Any]: JSON}
 
 
+SIMULATORS = ("dem_core", "external")
+
+
 class Study(Base):
-    """A calibration study: material, specimen and rig, and the measurements to hit."""
+    """A calibration study: material, specimen and rig, and the measurements to hit; and
+    who simulates it: the service's ``dem_core`` or the user's own code (``external``)."""
 
     __tablename__ = "studies"
     id: Mapped[int] = mapped_column(primary_key=True)
@@ -43,6 +47,8 @@ class Study(Base):
     rig: Mapped[dict[str, Any]] = mapped_column(default=dict)
     measured: Mapped[dict[str, Any]] = mapped_column(default=dict)
     created_unix_s: Mapped[float] = mapped_column(Float)
+    simulator: Mapped[str] = mapped_column(String(20), default="dem_core",
+                                           server_default="dem_core")
     factors: Mapped[list[FactorRow]] = relationship(back_populates="study",
                                                     order_by="FactorRow.position")
 
@@ -143,6 +149,31 @@ class ResultRow(Base):
     engine_version: Mapped[str] = mapped_column(String(80))
     source: Mapped[str] = mapped_column(String(20), default="worker")
     created_unix_s: Mapped[float] = mapped_column(Float)
+    version: Mapped[int] = mapped_column(Integer, default=1, server_default="1")
+
+
+RESULT_CHANGES = ("replaced", "withdrawn")
+
+
+class ResultRevisionRow(Base):
+    """A result version that was replaced or withdrawn: its values, when it was stored,
+    and who changed it, when and why."""
+
+    __tablename__ = "result_revisions"
+    __table_args__ = (CheckConstraint(f"change IN {RESULT_CHANGES}", name="result_change"),
+                      UniqueConstraint("run_id", "version"))
+    id: Mapped[int] = mapped_column(primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), index=True)
+    version: Mapped[int] = mapped_column(Integer)
+    responses: Mapped[dict[str, Any]] = mapped_column()
+    curve: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    engine_version: Mapped[str] = mapped_column(String(80))
+    source: Mapped[str] = mapped_column(String(20))
+    stored_unix_s: Mapped[float] = mapped_column(Float)
+    change: Mapped[str] = mapped_column(String(12))
+    changed_by: Mapped[str] = mapped_column(String(200))
+    reason: Mapped[str | None] = mapped_column(Text, nullable=True)
+    changed_unix_s: Mapped[float] = mapped_column(Float)
 
 
 class AnalysisRow(Base):

@@ -22,6 +22,7 @@ from typing import Any
 
 from sqlalchemy import select, update
 
+from storage.corrections import next_result_version
 from storage.database import Database
 from storage.models import ResultRow, RunAttemptRow, RunRow
 from storage.studies import state_counts
@@ -167,7 +168,8 @@ class RunQueue:
                     continue
                 session.add(ResultRow(run_id=run_id, attempt=row.attempt, responses=responses,
                                       curve=curve or {}, engine_version=engine_version,
-                                      source="external", created_unix_s=now))
+                                      source="external", created_unix_s=now,
+                                      version=next_result_version(session, run_id)))
             if refused:
                 raise _Refused
 

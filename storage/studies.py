@@ -44,11 +44,13 @@ class RunSpec:
 
 def create_study(db: Database, name: str, factors: Sequence[FactorSpec],
                  material: dict | None = None, specimen: dict | None = None,
-                 rig: dict | None = None, measured: dict | None = None) -> int:
+                 rig: dict | None = None, measured: dict | None = None,
+                 simulator: str = "dem_core") -> int:
     """Insert a study with its factors in one transaction; returns its id."""
     with db.write() as session:
         study = Study(name=name, material=material or {}, specimen=specimen or {},
-                      rig=rig or {}, measured=measured or {}, created_unix_s=time.time())
+                      rig=rig or {}, measured=measured or {}, created_unix_s=time.time(),
+                      simulator=simulator)
         study.factors = [FactorRow(position=i, name=f.name, low=f.low, high=f.high,
                                    scale=f.scale, unit=f.unit) for i, f in enumerate(factors)]
         session.add(study)
@@ -95,15 +97,16 @@ def design_runs(db: Database, design_id: int) -> list[dict]:
     """Every run of a design in run order, with its result's responses when it has one."""
     with db.read() as session:
         rows = session.execute(
-            select(RunRow, ResultRow.responses)
+            select(RunRow, ResultRow.responses, ResultRow.version)
             .outerjoin(ResultRow, ResultRow.run_id == RunRow.id)
             .where(RunRow.design_id == design_id).order_by(RunRow.run_order)).all()
         return [{"id": run.id, "std_order": run.std_order, "run_order": run.run_order,
                  "state": run.state, "attempt": run.attempt, "coded": run.coded,
                  "actual": run.actual, "seed": run.seed, "progress": run.progress,
                  "last_error": run.last_error, "responses": responses,
-                 "started_unix_s": run.started_unix_s, "finished_unix_s": run.finished_unix_s}
-                for run, responses in rows]
+                 "result_version": version, "started_unix_s": run.started_unix_s,
+                 "finished_unix_s": run.finished_unix_s}
+                for run, responses, version in rows]
 
 
 def run_results(db: Database, design_id: int) -> list[dict]:
@@ -143,7 +146,8 @@ def results_of(db: Database, design_id: int) -> list[dict]:
 
 def study_dict(study: Study) -> dict:
     """A study as plain data."""
-    return {"id": study.id, "name": study.name, "material": study.material,
+    return {"id": study.id, "name": study.name, "simulator": study.simulator,
+            "material": study.material,
             "specimen": study.specimen, "rig": study.rig, "measured": study.measured,
             "factors": [{"name": f.name, "unit": f.unit, "low": f.low, "high": f.high,
                          "scale": f.scale} for f in study.factors]}
@@ -203,7 +207,8 @@ def get_run(db: Database, run_id: int) -> dict | None:
                 "result": None if result is None else {
                     "responses": result.responses, "curve": result.curve,
                     "engine_version": result.engine_version,
-                    "attempt": result.attempt, "source": result.source}}
+                    "attempt": result.attempt, "source": result.source,
+                    "version": result.version}}
 
 
 def store_analysis(db: Database, design_id: int, kind: str, inputs: dict,
@@ -215,6 +220,17 @@ def store_analysis(db: Database, design_id: int, kind: str, inputs: dict,
         session.add(row)
         session.flush()
         return row.id
+
+
+def get_analysis(db: Database, analysis_id: int) -> dict | None:
+    """A stored analysis: its design, kind, inputs (with the result versions it used) and
+    output, or None."""
+    with db.read() as session:
+        row = session.get(AnalysisRow, analysis_id)
+        if row is None:
+            return None
+        return {"id": row.id, "design_id": row.design_id, "kind": row.kind,
+                "inputs": row.inputs, "created_unix_s": row.created_unix_s, **row.output}
 
 
 def design_ids(db: Database, study_id: int) -> list[int]:

@@ -24,13 +24,12 @@ from pydantic import ValidationError
 from sqlalchemy.exc import IntegrityError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from doe.analysis import analyze_table
+from doe.analysis import analyze_table, optimize_responses
 from doe.coding import Factor
 from doe.dataset import numeric_table, split_columns
 from doe.errors import DataError, DoeError, Problem
-from doe.tables import parse_csv_text
 from service.api.designs import build_design
-from service.api.downloads import csv_download, csv_text_download
+from service.api.downloads import csv_download, csv_text_download, file_download
 from service.api.problems import (
     RETRY_AFTER_S,
     BodyLimit,
@@ -39,20 +38,32 @@ from service.api.problems import (
     token_matches,
     unavailable_reason,
 )
+from service.api.runsheets import (
+    RESULTS_BODY,
+    XLSX_MEDIA_TYPE,
+    expected_responses,
+    read_upload,
+    sheet_results,
+    sheet_rows,
+    xlsx_bytes,
+)
 from service.api.schemas import (
     AnalysisIn,
     CampaignIn,
     DesignIn,
+    DesignOptimisationIn,
     DiscrepancyIn,
+    ResultCorrectionIn,
     ResultIn,
     StudyIn,
     ValidationIn,
 )
 from service.reports.render import campaign_report, csv_table, html_report
 from service.workflows.calibration import Calibration, campaign_settings, campaign_status
+from service.workflows.design_factory import study_factor
 from service.workflows.discrepancy import Discrepancy, discrepancy_settings
 from service.workflows.driver import WorkflowDriver
-from storage import campaigns, studies
+from storage import campaigns, corrections, studies
 from storage.database import Database
 from storage.migrate import upgrade
 from storage.queue import RunQueue
@@ -77,6 +88,15 @@ class Settings:
     api_token: str | None = None
     max_body_bytes: int = 16 * 1024 * 1024
     lease_s: float = 30.0
+
+
+def refuse_external_campaign(study: dict) -> None:
+    """Campaigns run their stages on dem_core; on an external study they are refused."""
+    if study.get("simulator") == "external":
+        raise DataError([Problem(None, "simulator", f"study {study['id']} is external: "
+                                 "campaigns run on dem_core studies only (external "
+                                 "campaigns are not built yet); create its designs one by "
+                                 "one and upload their run sheets")])
 
 
 def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
@@ -183,7 +203,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
             study_id = studies.create_study(
                 database, body.name, [FactorSpec(f.name, f.low, f.high, f.scale, f.unit)
                                       for f in body.factors],
-                body.material, body.specimen, body.rig, body.measured)
+                body.material, body.specimen, body.rig, body.measured, body.simulator)
         except IntegrityError:
             raise HTTPException(409, f"a study named {body.name!r} exists already") from None
         return studies.get_study(database, study_id)
@@ -201,8 +221,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     @app.post(f"{api}/studies/{{study_id}}/designs", status_code=201, dependencies=guard)
     def create_design(study_id: Id, body: DesignIn):
         study = found(studies.get_study(database, study_id), "study", study_id)
-        design_id = studies.create_design(database, study_id,
-                                          build_design(body, study["factors"]))
+        design_id = studies.create_design(database, study_id, build_design(body, study))
         return studies.get_design(database, design_id)
 
     @app.get(f"{api}/studies/{{study_id}}/designs", dependencies=guard)
@@ -247,17 +266,26 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                                  for r in runs) / max(1, len(runs))
         return design
 
+    def _response_names(design: dict, study: dict, declared: str | None) -> list[str]:
+        names = expected_responses(design, study)
+        extra = [n.strip() for n in (declared or "").split(",") if n.strip()]
+        return [*names, *[n for n in extra if n not in names]]
+
     @app.get(f"{api}/designs/{{design_id}}/runs", dependencies=guard)
-    def design_runs(design_id: Id, format: str = Query("json", pattern="^(json|csv)$")):
-        found(studies.get_design(database, design_id), "design", design_id)
+    def design_runs(design_id: Id, format: str = Query("json", pattern="^(json|csv|xlsx)$"),
+                    responses: str | None = Query(None, max_length=2000)):
+        """The runs; as a run sheet (``csv`` or ``xlsx``) with a column for each expected
+        response (the design's, else the study's measured ones, plus ``responses``)."""
+        design = found(studies.get_design(database, design_id), "design", design_id)
         runs = studies.design_runs(database, design_id)
         if format == "json":
             return {"items": runs}
-        factors = list(runs[0]["actual"]) if runs else []
-        rows = [["run_id", "run_order", "std_order", "seed", *factors, "state"]]
-        rows += [[r["id"], r["run_order"], r["std_order"], r["seed"],
-                  *[repr(r["actual"][f]) for f in factors], r["state"]] for r in runs]
-        return csv_download(rows, f"design-{design_id}-runs.csv")
+        study = studies.get_study(database, design["study_id"])
+        rows = sheet_rows(design, study, runs, _response_names(design, study, responses))
+        name = f"design-{design_id}-runs"
+        if format == "csv":
+            return csv_download(rows, f"{name}.csv")
+        return file_download(xlsx_bytes(rows, name), XLSX_MEDIA_TYPE, f"{name}.xlsx")
 
     @app.post(f"{api}/designs/{{design_id}}/cancel", dependencies=guard)
     def cancel_design(design_id: Id):
@@ -280,34 +308,81 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                                      "not stored")
         return studies.get_run(database, run_id)
 
-    @app.post(f"{api}/designs/{{design_id}}/results", dependencies=guard)
-    async def upload_results(design_id: Id, request: Request):
-        """Results of an external design as CSV: ``run_id`` plus one column per response."""
-        text = (await request.body()).decode("utf-8-sig", errors="replace")
-        return await asyncio.to_thread(_store_uploaded_results, design_id, text)
+    @app.put(f"{api}/runs/{{run_id}}/result", dependencies=guard)
+    def replace_result(run_id: Id, body: ResultCorrectionIn):
+        """Replace an external run's result; the old version is kept in its history."""
+        found(studies.get_run(database, run_id), "run", run_id)
+        try:
+            corrections.replace_result(database, run_id, body.responses, body.curve,
+                                       body.engine_version,
+                                       corrections.Change(body.changed_by, body.reason))
+        except corrections.CorrectionRefused as err:
+            raise HTTPException(409, str(err)) from err
+        return studies.get_run(database, run_id)
 
-    def _store_uploaded_results(design_id: int, text: str) -> dict:
-        found(studies.get_design(database, design_id), "design", design_id)
-        raw = parse_csv_text(text, "the results CSV")
-        if "run_id" not in raw.columns:
-            raise DataError([Problem(None, "run_id", "a CSV with a header row holding "
-                                                     "run_id and response columns is needed")])
-        responses = [c for c in raw.columns if c != "run_id"]
-        if not responses:
-            raise DataError([Problem(None, None, "no response columns besides run_id")])
-        table = numeric_table(raw, ["run_id", *responses])
-        own = {r["id"] for r in studies.design_runs(database, design_id)}
-        strangers = [Problem(i, "run_id", f"run {int(v)} is not a run of design {design_id}")
-                     for i, v in enumerate(table["run_id"], start=1) if int(v) not in own]
-        if strangers:
-            raise DataError(strangers)
-        refused = queue.record_external_many(
-            [(int(row["run_id"]), {c: float(row[c]) for c in responses}, None)
-             for _, row in table.iterrows()])
+    @app.delete(f"{api}/runs/{{run_id}}/result", dependencies=guard)
+    def withdraw_result(run_id: Id,
+                        changed_by: str = Query(..., min_length=1, max_length=200),
+                        reason: str | None = Query(None, max_length=2000)):
+        """Withdraw an external run's result (kept in its history); the run is queued for
+        a new one."""
+        found(studies.get_run(database, run_id), "run", run_id)
+        try:
+            corrections.withdraw_result(database, run_id,
+                                        corrections.Change(changed_by, reason))
+        except corrections.CorrectionRefused as err:
+            raise HTTPException(409, str(err)) from err
+        return studies.get_run(database, run_id)
+
+    @app.get(f"{api}/runs/{{run_id}}/result/history", dependencies=guard)
+    def result_history(run_id: Id):
+        """The replaced and withdrawn versions of a run's result, oldest first."""
+        found(studies.get_run(database, run_id), "run", run_id)
+        return {"items": corrections.result_history(database, run_id)}
+
+    @app.post(f"{api}/designs/{{design_id}}/results", dependencies=guard,
+              openapi_extra={"requestBody": RESULTS_BODY})
+    async def upload_results(design_id: Id, request: Request,
+                             responses: str | None = Query(None, max_length=2000)):
+        """The run sheet with responses filled in: CSV (comma, semicolon or tab) or .xlsx,
+        as the raw body or a multipart file. All or nothing."""
+        kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
+        if kind == "multipart/form-data":
+            try:
+                form = await request.form()
+            except Exception as err:  # the multipart parser's errors have no common base
+                raise DataError([Problem(None, "file", f"the multipart body cannot be "
+                                                       f"read: {err}")]) from err
+            files = [v for v in form.values() if hasattr(v, "read")]
+            if len(files) != 1:
+                raise DataError([Problem(None, "file", f"a multipart upload holds one file "
+                                                       f"part, not {len(files)}")])
+            body = await files[0].read()
+        else:
+            body = await request.body()
+        return await asyncio.to_thread(_store_uploaded_results, design_id, body, responses)
+
+    def _store_uploaded_results(design_id: int, body: bytes, declared: str | None) -> dict:
+        design = found(studies.get_design(database, design_id), "design", design_id)
+        study = studies.get_study(database, design["study_id"])
+        runs = studies.design_runs(database, design_id)
+        sheet = sheet_results(read_upload(body), design, study, runs,
+                              _response_names(design, study, declared))
+        stored = {r["id"]: r for r in runs}
+        new = [(i, values, None) for i, values in sheet.results
+               if stored[i]["state"] != "succeeded"]
+        changed = sorted(i for i, values in sheet.results if stored[i]["state"] == "succeeded"
+                         and stored[i]["responses"] != values)
+        if changed:
+            raise HTTPException(409, f"runs {changed} already hold other results; correct a "
+                                     "result with PUT /runs/{id}/result. Nothing was stored")
+        refused = queue.record_external_many(new)
         if refused:
             raise HTTPException(409, f"runs {refused} are not queued external runs; "
                                      "no result was stored")
-        return studies.get_design(database, design_id)
+        return {**studies.get_design(database, design_id),
+                "upload": {"stored": len(new), "unchanged": len(sheet.results) - len(new),
+                           "empty": len(sheet.empty_run_ids)}}
 
     @app.post(f"{api}/runs/{{run_id}}/cancel", dependencies=guard)
     def cancel_run(run_id: Id):
@@ -348,18 +423,57 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         values = "actual" if kind == "steepest-ascent" else "coded"
         table = pd.DataFrame([{**{f: r[values][f] for f in design["factors"]},
                                response: r["responses"][response]} for r in runs])
-        output = analyze_table(table, response, design["factors"], kind, model,
-                               target=target)
+        study = studies.get_study(database, design["study_id"])
+        by_name = {f["name"]: study_factor(f) for f in study["factors"]}
+        levels = [by_name[f] for f in design["factors"]]
+        output = analyze_table(table, response, design["factors"], kind, model, levels,
+                               units=values, target=target)
         analysis_id = studies.store_analysis(
             database, design_id, kind, {"response": response, "model": model,
-                                        "target": target, "runs": [r["id"] for r in runs]},
+                                        "target": target, "runs": [r["id"] for r in runs],
+                                        "result_versions": {str(r["id"]): r["result_version"]
+                                                            for r in runs}},
             output)
         return {"id": analysis_id, **output}
+
+    @app.post(f"{api}/designs/{{design_id}}/optimisation", dependencies=guard)
+    def optimise_design(design_id: Id, body: DesignOptimisationIn):
+        """Settings that meet the goals (overall desirability), ranked, in coded and actual
+        units; stored as an analysis with the result versions it used."""
+        design = found(studies.get_design(database, design_id), "design", design_id)
+        names = [g.response for g in body.goals]
+        runs = [r for r in studies.design_runs(database, design_id) if r["responses"]]
+        if not runs or any(n not in r["responses"] for r in runs for n in names):
+            raise HTTPException(409, f"design {design_id} has no results for every run and "
+                                     f"every response of {names} yet")
+        kind = DESIGN_ANALYSIS[design["kind"]]
+        if kind == "steepest-ascent":
+            raise DataError([Problem(None, None, "a steepest-ascent path has no surface to "
+                                                 "optimise")])
+        table = pd.DataFrame([{**{f: r["coded"][f] for f in design["factors"]},
+                               **{n: r["responses"][n] for n in names}} for r in runs])
+        study = studies.get_study(database, design["study_id"])
+        by_name = {f["name"]: study_factor(f) for f in study["factors"]}
+        output = optimize_responses(table, [g.model_dump() for g in body.goals],
+                                    design["factors"], kind, body.model,
+                                    [by_name[f] for f in design["factors"]], body.n_starts,
+                                    body.seed, body.max_solutions, units="coded")
+        analysis_id = studies.store_analysis(
+            database, design_id, "optimisation",
+            {**body.model_dump(), "runs": [r["id"] for r in runs],
+             "result_versions": {str(r["id"]): r["result_version"] for r in runs}}, output)
+        return {"id": analysis_id, **output}
+
+    @app.get(f"{api}/analyses/{{analysis_id}}", dependencies=guard)
+    def get_analysis(analysis_id: Id):
+        """A stored analysis with the inputs and result versions it used."""
+        return found(studies.get_analysis(database, analysis_id), "analysis", analysis_id)
 
     @app.post(f"{api}/studies/{{study_id}}/campaigns", status_code=201, dependencies=guard)
     def create_campaign(study_id: Id, body: CampaignIn):
         """Start a calibration campaign; the service advances it stage by stage."""
         study = found(studies.get_study(database, study_id), "study", study_id)
+        refuse_external_campaign(study)
         if body.validation is None:
             try:
                 body.validation = [ValidationIn.model_validate(v) for v in
@@ -376,6 +490,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     def create_discrepancy(study_id: Id, body: DiscrepancyIn):
         """Start a discrepancy analysis of a calibrated model against more measurements."""
         study = found(studies.get_study(database, study_id), "study", study_id)
+        refuse_external_campaign(study)
         parameters = dict(body.model.parameters)
         if body.model.campaign_id is not None:
             source = found(campaigns.get_campaign(database, body.model.campaign_id),

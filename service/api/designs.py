@@ -44,14 +44,28 @@ def check_held_values(held: dict[str, float], factors: dict[str, Factor]) -> Non
         raise DataError(bad)
 
 
-def build_design(request: DesignIn, study_factors: Sequence[dict]) -> DesignSpec:
-    """The design requested, with its coded matrix, runs and parameters.
+def design_is_external(request: DesignIn, study: dict) -> bool:
+    """Whether the design's runs are external: the study's simulator decides; a request
+    that says otherwise is refused naming ``external``."""
+    external = study.get("simulator") == "external"
+    if request.external is not None and request.external != external:
+        raise DataError([Problem(None, "external", (
+            f"study {study['id']} is simulated by {study.get('simulator')}, so its designs "
+            f"are {'external' if external else 'run by the service'}; create a study with "
+            f"simulator: {'dem_core' if external else 'external'} for "
+            f"{'service-run' if external else 'external'} designs"))])
+    return external
+
+
+def build_design(request: DesignIn, study: dict) -> DesignSpec:
+    """The design requested on ``study``, with its coded matrix, runs and parameters.
 
     Factors of the study not in the design are held at ``request.hold`` (actual
     units) or at their mid-point.  Run order is randomised with ``request.seed``
     and every run gets its own seed drawn from it.
     """
-    factors = {f["name"]: study_factor(f) for f in study_factors}
+    external = design_is_external(request, study)
+    factors = {f["name"]: study_factor(f) for f in study["factors"]}
     names = request.factors or list(factors)
     unknown = [n for n in [*names, *request.hold] if n not in factors]
     if unknown:
@@ -86,5 +100,7 @@ def build_design(request: DesignIn, study_factors: Sequence[dict]) -> DesignSpec
     check_held_values(held, factors)
     runs = make_runs(chosen, coded, held, request.seed, request.randomize)
     parameters |= {"seed": request.seed, "held": held}
+    if request.responses:
+        parameters["responses"] = list(request.responses)
     return DesignSpec(request.kind, names, np.asarray(coded, dtype=float).tolist(), runs,
-                      parameters, request.external, request.max_attempts)
+                      parameters, external, request.max_attempts)

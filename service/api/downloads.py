@@ -1,10 +1,11 @@
-"""CSV downloads of the API: spreadsheet-safe text with a file name to save it under."""
+"""Downloads of the API: spreadsheet-safe CSV and other files, with a file name to save them
+under."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
-from fastapi.responses import PlainTextResponse
+from fastapi.responses import PlainTextResponse, Response
 
 from service.reports.spreadsheet import csv_text
 
@@ -18,3 +19,9 @@ def csv_text_download(text: str, filename: str) -> PlainTextResponse:
 def csv_download(rows: Iterable[Sequence], filename: str) -> PlainTextResponse:
     """Rows (header first) as a spreadsheet-safe CSV attachment named ``filename``."""
     return csv_text_download(csv_text(rows), filename)
+
+
+def file_download(content: bytes, media_type: str, filename: str) -> Response:
+    """``content`` as an attachment named ``filename``."""
+    return Response(content, media_type=media_type,
+                    headers={"Content-Disposition": f'attachment; filename="{filename}"'})

@@ -11,6 +11,7 @@ from pydantic import Strict as StrictType
 
 from dem_core.simulate import FIDELITIES
 from doe.analysis import DESIGN_KINDS, MODELS
+from service.workflows.calibration import DEFAULT_TOLERANCE_PERCENT
 
 
 class Strict(BaseModel):
@@ -63,9 +64,11 @@ class FactorIn(Strict):
 
 
 class StudyIn(Strict):
-    """A study: what is simulated and what was measured."""
+    """A study: what is simulated, by whom (``dem_core``, with its specimen and rig, or
+    ``external``: the user's own DEM code, through run sheets), and what was measured."""
 
     name: str = Field(min_length=1, max_length=200)
+    simulator: Literal["dem_core", "external"] = "dem_core"
     factors: list[FactorIn] = Field(min_length=1, max_length=30)
     material: dict[str, Any] = Field(default_factory=dict)
     specimen: dict[str, Any] = Field(default_factory=dict)
@@ -83,7 +86,9 @@ class StudyIn(Strict):
 
 
 class DesignIn(Strict):
-    """A design to generate and queue (or, with ``external``, to run elsewhere)."""
+    """A design to generate and queue, or to run elsewhere: ``external`` is the study's
+    (given, it must agree with it); ``responses``: those its run sheet asks for (default:
+    the study's measured ones)."""
 
     kind: Literal["plackett-burman", "box-behnken", "steepest-ascent", "user"]
     factors: list[str] | None = Field(default=None, min_length=1)
@@ -96,16 +101,18 @@ class DesignIn(Strict):
     hold: dict[str, Number] = Field(default_factory=dict)
     seed: int = Field(default=0, ge=0, le=2**63 - 1)
     randomize: bool = True
-    external: bool = False
+    external: bool | None = None
     max_attempts: int = Field(default=3, ge=1, le=20)
+    responses: list[Annotated[str, Field(min_length=1, max_length=100)]] | None = Field(
+        default=None, max_length=50)
 
-    @field_validator("factors")
+    @field_validator("factors", "responses")
     @classmethod
-    def _unique(cls, factors: list[str] | None) -> list[str] | None:
-        twice = repeated_names(factors or [])
+    def _unique(cls, names: list[str] | None) -> list[str] | None:
+        twice = repeated_names(names or [])
         if twice:
-            raise ValueError(f"factors named twice: {', '.join(twice)}")
-        return factors
+            raise ValueError(f"named twice: {', '.join(twice)}")
+        return names
 
 
 class ResultIn(Strict):
@@ -114,6 +121,57 @@ class ResultIn(Strict):
     responses: dict[str, Number] = Field(min_length=1)
     curve: dict[str, list[float]] = Field(default_factory=dict)
     engine_version: str = "external"
+
+
+class ResultCorrectionIn(ResultIn):
+    """A replacement for an external run's result, with who replaces it and why."""
+
+    changed_by: str = Field(min_length=1, max_length=200)
+    reason: str | None = Field(default=None, max_length=2000)
+
+
+class GoalIn(Strict):
+    """One response's goal, as ``bondcal optimize`` takes it: a ``target`` (with its value),
+    ``maximize``, ``minimize`` or ``in-range``, limits (default: the observed range), the
+    ramps' weights and the importance (1 to 5)."""
+
+    response: str = Field(min_length=1, max_length=100)
+    goal: Literal["target", "maximize", "minimize", "in-range"]
+    target: Number | None = None
+    lower: Number | None = None
+    upper: Number | None = None
+    weight_lower: float = Field(default=1.0, ge=0.1, le=10)
+    weight_upper: float = Field(default=1.0, ge=0.1, le=10)
+    importance: float = Field(default=3.0, ge=1, le=5)
+
+    @model_validator(mode="after")
+    def _target_given(self) -> GoalIn:
+        if self.goal == "target" and self.target is None:
+            raise ValueError(f"target: the goal for {self.response!r} is a target; give its "
+                             "value")
+        if self.goal == "in-range" and (self.lower is None or self.upper is None):
+            raise ValueError(f"lower, upper: the in-range goal for {self.response!r} needs "
+                             "both limits")
+        return self
+
+
+class DesignOptimisationIn(Strict):
+    """``POST /designs/{id}/optimisation``: goals for one or more responses (overall
+    desirability), the model, and the multistart search's size and seed."""
+
+    goals: list[GoalIn] = Field(min_length=1, max_length=10)
+    model: Literal[MODELS] | None = None  # type: ignore[valid-type]
+    n_starts: int = Field(default=32, ge=4, le=512)
+    seed: int = Field(default=0, ge=0, le=2**32 - 1)
+    max_solutions: int = Field(default=10, ge=1, le=50)
+
+    @field_validator("goals")
+    @classmethod
+    def _one_goal_each(cls, goals: list[GoalIn]) -> list[GoalIn]:
+        twice = repeated_names([g.response for g in goals])
+        if twice:
+            raise ValueError(f"one goal per response: {', '.join(twice)} named twice")
+        return goals
 
 
 class AnalysisIn(Strict):
@@ -195,9 +253,15 @@ class OptimisationIn(Strict):
 
 
 class VerificationIn(StageFidelity):
-    """Stage 5: packings beyond the Box–Behnken stage's own at which the optimum is re-run."""
+    """Stage 5: packings beyond the Box–Behnken stage's own at which the optimum is re-run;
+    ``correction``: when the surface is at another resolution, first re-run its optimum
+    at the verification's on the calibration packings and solve the surface again through
+    that local ratio; ``tolerance_percent``: how close the packings' mean must come to the
+    target for the optimum to count as verified."""
 
     extra_specimens: int = Field(default=2, ge=0, le=50)
+    correction: bool = True
+    tolerance_percent: float = Field(default=DEFAULT_TOLERANCE_PERCENT, gt=0, le=100)
 
 
 class ValidationIn(Strict):

@@ -155,6 +155,9 @@ class ProgressBar:
         self.bar.total = total
         self.bar.n = max(self.bar.n, done * total)
         postfix = {s: counts.get(s, 0) for s in ("succeeded", "failed", "running", "queued")}
+        if design.get("external"):
+            postfix = {"succeeded": counts.get("succeeded", 0),
+                       "awaiting uploaded results": counts.get("queued", 0)}
         if counts.get("cancelled"):
             postfix["cancelled"] = counts["cancelled"]
         self.bar.set_postfix(postfix)

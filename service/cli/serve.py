@@ -13,6 +13,7 @@ DEFAULT_SIMULATOR = "service.runner.dem_simulator:simulate"
 def cmd_serve(args) -> int:
     """``bondcal serve``: the REST API with the dispatcher and its worker pool."""
     import uvicorn
+    from sqlalchemy.engine import make_url
 
     from service.api.app import Settings, create_app
     from storage.database import default_url
@@ -38,6 +39,10 @@ def cmd_serve(args) -> int:
         except InsecureSchedulerError as err:
             print(f"error: {err}", file=sys.stderr)
             return EXIT_BAD_INPUT
+    print(f"bondcal serving on http://{args.host}:{args.port} "
+          f"({'bearer-token auth on' if settings.api_token else 'no auth: loopback only'}; "
+          f"database {make_url(settings.database_url).render_as_string(hide_password=True)})",
+          file=sys.stderr, flush=True)
     uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level="warning")
     return 0
 

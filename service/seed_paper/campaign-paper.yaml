@@ -68,12 +68,14 @@ campaign:
   seed: 1
   screening:
     fidelity: coarse
+    specimens: 2
     rule: p-value
     alpha: 0.05
     min_factors: 4
     max_factors: 4
   ascent:
-    fidelity: coarse
+    fidelity: fast
+    specimens: 2
     n_steps: 5
     max_extensions: 2
     extension_steps: 2

@@ -16,7 +16,10 @@ Stages, each a set of designs queued like any other and analysed by doe/:
    second-order fit with Type III ANOVA, then desirability optimisation to the
    target (the most robust solution first);
 5. ``verification``: the optimum re-run on the calibration's packings and on new
-   ones, and each validation test the study measured, with relative errors.
+   ones, and each validation test the study measured, with relative errors, and the
+   verdict: the packings' mean within ``tolerance_percent`` of the target and ≥ 90 % of
+   them failing in the intended mode. When the surface is at another resolution, a
+   correction round comes first (:func:`correct_optimum`).
 
 Every design point is run once per calibration packing (the same ``specimens``
 packings at every point, common random numbers; a stage may use the first few only).
@@ -35,6 +38,9 @@ stage then runs the centre at each resolution; a stage at another resolution tha
 verification's aims at the target times the ratio of the two centre responses
 (:func:`stage_target`), and the Box–Behnken stage reports how the factors' ranking and
 the centre's response carried over from the screening (:func:`resolution_transfer`).
+That ratio moves across the space (and one packing's scatter enters it), so the
+verification first measures it where the surface's optimum lies and solves the surface
+again through it.
 
 Failure semantics: a run that did not fail within its travel (response ``failed`` = 0)
 has a censored peak. Every stage lists its censored runs; the ascent stops if its best
@@ -239,8 +245,9 @@ def packing_table(runs: list[dict], names: list[str], response: str) -> pd.DataF
                          for r in ordered])
 
 
-def stage_runs(settings: dict, screening_runs: int) -> dict[str, int]:
-    """Runs each stage will queue (without path extensions)."""
+def stage_runs(study: dict, settings: dict, screening_runs: int) -> dict[str, int]:
+    """Runs each stage will queue (without path extensions; the verification's with its
+    correction round)."""
     factors = min(settings["screening"]["max_factors"], len(settings["factors"]))
     bbd_packings = len(stage_seeds(settings, "box-behnken"))
     if settings["box_behnken"].get("blocks"):
@@ -251,7 +258,8 @@ def stage_runs(settings: dict, screening_runs: int) -> dict[str, int]:
             "ascent": settings["ascent"]["n_steps"] * len(stage_seeds(settings, "ascent")),
             "box-behnken": bbd_runs,
             "verification": bbd_packings * (1 + len(settings["validation"]))
-            + settings["verification"]["extra_specimens"]}
+            + settings["verification"]["extra_specimens"]
+            + (bbd_packings if corrects_resolution(study, settings) else 0)}
 
 
 def campaign_fidelities(study: dict, settings: dict) -> list[str | None]:
@@ -292,7 +300,7 @@ def finish_timing(study: dict, settings: dict, runs_by_design: dict[int, list[di
             "centre_response": float(run["responses"][settings["response"]]),
             "centre_failed": failed(run)}
     design = plackett_burman(settings["factors"], settings["screening"]["n_runs"])
-    counts = stage_runs(settings, design.n_runs)
+    counts = stage_runs(study, settings, design.n_runs)
     work_s = sum(count * per_fidelity[str(stage_fidelity(study, settings, stage))]["run_wall_s"]
                  for stage, count in counts.items())
     others_warm_up_s = warmup_s if parallel_runs > 1 else 0.0
@@ -552,6 +560,42 @@ def start_box_behnken(study: dict, settings: dict, campaign: dict) -> list[Desig
                     point_seeds=[seeds[b - 1] for b in design.coded["block"]])]
 
 
+def solve_surface(settings: dict, table: pd.DataFrame, levels: list[Factor], target: float,
+                  near: dict[str, float] | None = None) -> dict:
+    """The Box–Behnken fit on ``table`` (one row per run, the packing as a block when
+    there are several) and its desirability optimum toward ``target``: the ranked
+    solutions, the chosen one first, with the notes of a target not reached; with
+    ``near`` (coded), the one solution nearest it."""
+    response, names = settings["response"], [f.name for f in levels]
+    blocks = PACKING if table[PACKING].nunique() > 1 else None
+    model = settings["box_behnken"]["model"]
+    tolerance = settings["optimisation"]["tolerance_percent"] / 100.0
+    lower, upper = sorted((target * (1 - tolerance), target * (1 + tolerance)))
+    solved = optimize_table(table, response, names, "target", target, "box-behnken", model,
+                            levels, lower=min(lower, float(table[response].min())),
+                            upper=max(upper, float(table[response].max())),
+                            n_starts=settings["optimisation"]["n_starts"],
+                            seed=settings["seed"], units="coded", blocks=blocks, near=near)
+    best = solved["solutions"][0]
+    notes = list(solved["notes"])
+    if best["desirability"] < 1 - 1e-6:
+        notes.append(f"the target is not reached inside the Box–Behnken region: the best "
+                     f"prediction is {best['predicted']:.4g}")
+    return {**solved, "notes": notes}
+
+
+def _optimum(study: dict, settings: dict, solved: dict, aim: float, notes: list[str]) -> dict:
+    """The campaign's optimum output: the first solution in actual units with the held
+    factors, its prediction interval and the aim it was solved for."""
+    best = solved["solutions"][0]
+    held = _held(study, settings, list(best["coded"]))
+    return {"solutions": solved["solutions"], "parameters": {**best["actual"], **held},
+            "coded": best["coded"], "predicted": best["predicted"],
+            "prediction_interval": best["prediction_interval"],
+            "prediction_interval_for": solved.get("prediction_interval_for"),
+            "limits": solved["limits"], "aim": aim, "notes": [*solved["notes"], *notes]}
+
+
 def finish_box_behnken(study: dict, settings: dict, runs: list[dict], campaign: dict
                        ) -> StageOutcome:
     """Second-order fit, ANOVA, and the ranked settings that hit the target."""
@@ -566,19 +610,8 @@ def finish_box_behnken(study: dict, settings: dict, runs: list[dict], campaign: 
     model = settings["box_behnken"]["model"]
     analysis = analyze_table(table, response, names, "box-behnken", model, levels,
                              units="coded", blocks=blocks)
-    tolerance = settings["optimisation"]["tolerance_percent"] / 100.0
-    lower, upper = sorted((target * (1 - tolerance), target * (1 + tolerance)))
-    solved = optimize_table(table, response, names, "target", target, "box-behnken", model,
-                            levels, lower=min(lower, float(table[response].min())),
-                            upper=max(upper, float(table[response].max())),
-                            n_starts=settings["optimisation"]["n_starts"],
-                            seed=settings["seed"], units="coded", blocks=blocks)
-    best = solved["solutions"][0]
-    held = _held(study, settings, names)
-    notes = list(solved["notes"])
-    if best["desirability"] < 1 - 1e-6:
-        notes.append(f"the target is not reached inside the Box–Behnken region: the best "
-                     f"prediction is {best['predicted']:.4g}")
+    solved = solve_surface(settings, table, levels, target)
+    notes = []
     if target != settings["target"]:
         notes.append(f"the surface is at the {stage_fidelity(study, settings, 'box-behnken')} "
                      f"resolution, so it aims at {target:.4g}: the target × the ratio of the "
@@ -588,15 +621,9 @@ def finish_box_behnken(study: dict, settings: dict, runs: list[dict], campaign: 
         notes.append("the factors' ranking at the Box–Behnken resolution differs from the "
                      "screening's (see resolution_transfer)")
     return StageOutcome({"box_behnken": {"analysis": analysis, "table": records(means),
+                                         "runs": records(table),
                                          "resolution_transfer": transfer},
-                         "optimum": {"solutions": solved["solutions"],
-                                     "parameters": {**best["actual"], **held},
-                                     "coded": best["coded"], "predicted": best["predicted"],
-                                     "prediction_interval": best["prediction_interval"],
-                                     "prediction_interval_for":
-                                         solved.get("prediction_interval_for"),
-                                     "limits": solved["limits"], "aim": target,
-                                     "notes": notes}},
+                         "optimum": _optimum(study, settings, solved, target, notes)},
                         "verification")
 
 
@@ -644,10 +671,20 @@ def resolution_transfer(study: dict, settings: dict, campaign: dict, runs: list[
             "centre_ratio": float(np.mean(centre)) / best}
 
 
-def start_verification(study: dict, settings: dict, campaign: dict) -> list[DesignSpec]:
-    """The optimum on the calibration packings and new ones; each validation test."""
-    levels = _bbd_levels(campaign)
-    optimum = campaign["outputs"]["optimum"]
+DEFAULT_TOLERANCE_PERCENT = 3.0
+
+
+def corrects_resolution(study: dict, settings: dict) -> bool:
+    """Whether the verification starts with a correction round: the surface is at another
+    resolution than the verification's, and the settings do not turn it off."""
+    return bool(settings["verification"].get("correction", True)) and (
+        stage_fidelity(study, settings, "box-behnken")
+        != stage_fidelity(study, settings, "verification"))
+
+
+def _verification_designs(study: dict, settings: dict, levels: list[Factor], optimum: dict
+                          ) -> list[DesignSpec]:
+    """``optimum`` on the calibration packings and on new ones; each validation test."""
     coded = np.array([[optimum["coded"][f.name] for f in levels]])
     held = _held(study, settings, [f.name for f in levels])
     calibration = stage_seeds(settings, "verification")
@@ -661,6 +698,59 @@ def start_verification(study: dict, settings: dict, campaign: dict) -> list[Desi
                                 "study_overrides": {"rig": test["rig"]}},
                                seeds=calibration))
     return designs
+
+
+def start_verification(study: dict, settings: dict, campaign: dict) -> list[DesignSpec]:
+    """The optimum on the calibration packings and new ones, and each validation test; when
+    the surface is at a coarser resolution, first the correction round: the optimum at
+    the verification's resolution on the calibration packings (see :func:`correct_optimum`)."""
+    optimum, levels = campaign["outputs"]["optimum"], _bbd_levels(campaign)
+    if not corrects_resolution(study, settings):
+        return _verification_designs(study, settings, levels, optimum)
+    coded = np.array([[optimum["coded"][f.name] for f in levels]])
+    return [_design("user", "verification", levels, coded,
+                    _held(study, settings, [f.name for f in levels]), study, settings,
+                    {"role": "correction"}, seeds=stage_seeds(settings, "verification"))]
+
+
+def correct_optimum(study: dict, settings: dict, campaign: dict, runs: list[dict]
+                    ) -> StageOutcome:
+    """The local correction between resolutions, then the verification at its result.
+
+    The surface at resolution s predicts P₁ at its optimum x₁; the calibration packings at
+    the verification's resolution v give a mean M₁ there. The ratio r = M₁/P₁ is the
+    resolutions' ratio where the surface is used, not at the centre of the ranges (which
+    only set the surface's first aim). The surface is solved again for target/r at the
+    point x₂ nearest x₁ (where r was measured), and the verification runs there. Common
+    random numbers: the same packings are re-run at x₂, so their scatter largely cancels
+    in the correction.
+    """
+    response, target = settings["response"], settings["target"]
+    _refuse_censored("verification (correction round)", censored_runs(runs, response),
+                     response)
+    first = campaign["outputs"]["optimum"]
+    values = [float(r["responses"][response]) for r in sorted(runs, key=lambda r: r["seed"])]
+    mean = float(np.mean(values))
+    ratio = mean / first["predicted"]
+    aim = target / ratio
+    levels = _bbd_levels(campaign)
+    table = pd.DataFrame(campaign["outputs"]["box_behnken"]["runs"])
+    table[PACKING] = table[PACKING].astype(str)
+    solved = solve_surface(settings, table, levels, aim, near=first["coded"])
+    fine = stage_fidelity(study, settings, "verification")
+    note = (f"corrected at the {fine} resolution: the calibration packings gave "
+            f"{mean:.4g} where the surface predicted {first['predicted']:.4g} (ratio "
+            f"{ratio:.4g}), so the surface aims at {target:.4g}/{ratio:.4g} = {aim:.4g}")
+    optimum = _optimum(study, settings, solved, aim, [note])
+    correction = {"fidelity": fine, "coded_before": first["coded"],
+                  "parameters_before": first["parameters"],
+                  "surface_prediction_before": first["predicted"], "aim_before": first["aim"],
+                  "runs": [{"run_id": r["id"], "seed": r["seed"],
+                            response: r["responses"][response]} for r in runs],
+                  "summary": summarise(values, target), "ratio": ratio, "aim": aim,
+                  "coded": optimum["coded"], "surface_prediction": optimum["predicted"]}
+    return StageOutcome({"correction": correction, "optimum": optimum},
+                        more_designs=_verification_designs(study, settings, levels, optimum))
 
 
 INTENDED_MODE = {"three-point-bending": "flexural tension at mid-span"}
@@ -692,6 +782,30 @@ def failure_share(per_seed: list[dict], study: dict) -> dict:
             "modes": dict(modes)}
 
 
+def verdict(verification: dict, settings: dict) -> dict:
+    """Whether the optimum is verified: the mean over every verification packing within
+    ``verification.tolerance_percent`` of the target, and at least 90 % of the packings
+    failing in the intended mode. Also whether the mean's 95 % interval holds the target."""
+    tolerance = float(settings["verification"].get("tolerance_percent",
+                                                   DEFAULT_TOLERANCE_PERCENT))
+    overall, failure = verification["all"], verification["failure"]
+    within = abs(overall["relative_error_percent"]) <= tolerance
+    interval = overall.get("mean_ci95")
+    reasons = []
+    if not within:
+        reasons.append(f"the mean of the {overall['n']} packings, {overall['mean']:.4g}, is "
+                       f"{overall['relative_error_percent']:+.3g} % from the target "
+                       f"(tolerance ±{tolerance:g} %)")
+    if not failure["verified"]:
+        reasons.append(f"{100 * failure['intended_share']:.0f} % of the packings failed in "
+                       f"the intended mode (≥ {100 * MIN_INTENDED_SHARE:.0f} % required)")
+    return {"verified": within and failure["verified"], "tolerance_percent": tolerance,
+            "mean_within_tolerance": within,
+            "interval_holds_target": None if interval is None
+            else bool(interval[0] <= verification["target"] <= interval[1]),
+            "reasons": reasons}
+
+
 def summarise(values: list[float], target: float) -> dict:
     """Mean, spread, relative errors (Eq. 5) and a 95 % interval of the population mean."""
     v = np.asarray(values, float)
@@ -707,12 +821,20 @@ def summarise(values: list[float], target: float) -> dict:
 
 def finish_verification(study: dict, settings: dict, runs_by_design: dict[int, list[dict]],
                         campaign: dict, designs: dict[int, dict]) -> StageOutcome:
-    """Per-packing relative errors; in-sample, new-packing and overall summaries."""
+    """Per-packing relative errors; in-sample, new-packing and overall summaries, and the
+    verdict. After a correction round alone, the corrected optimum and its verification
+    designs (:func:`correct_optimum`)."""
     response, target = settings["response"], settings["target"]
+    roles = {designs[d]["parameters"]["role"] for d in runs_by_design}
+    if roles == {"correction"}:
+        return correct_optimum(study, settings, campaign,
+                               [r for runs in runs_by_design.values() for r in runs])
     calibration = set(stage_seeds(settings, "verification"))
     verification, validation = {}, []
     for design_id, runs in runs_by_design.items():
         parameters = designs[design_id]["parameters"]
+        if parameters["role"] == "correction":
+            continue
         per_seed = [{"run_id": r["id"], "seed": r["seed"],
                      "calibration_packing": r["seed"] in calibration,
                      "value": r["responses"][response], "failed": failed(r),
@@ -732,6 +854,7 @@ def finish_verification(study: dict, settings: dict, runs_by_design: dict[int, l
             if fresh:
                 verification["new_packings"] = summarise(fresh, target)
             verification["failure"] = failure_share(per_seed, study)
+            verification["verdict"] = verdict(verification, settings)
         else:
             test = next(t for t in settings["validation"] if t["name"] == parameters["name"])
             values = [r["responses"][test["response"]] for r in runs]

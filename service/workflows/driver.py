@@ -204,7 +204,8 @@ def run_locally(workflow: Workflow, study: dict, settings: dict, runner: LocalRu
     """Run a workflow to its end without a database; returns the final campaign dict.
 
     Every stage's runs go to ``runner`` (memoised), then the stage is finished exactly as
-    the :class:`WorkflowDriver` would.
+    the :class:`WorkflowDriver` would: with every design of the stage so far, those a
+    finish added included.
     """
     campaign = {"id": 0, "study_id": study.get("id", 0), "state": "running",
                 "stage": workflow.first_stage, "settings": settings, "designs": {},
@@ -219,8 +220,8 @@ def run_locally(workflow: Workflow, study: dict, settings: dict, runner: LocalRu
             specs = workflow.start(stage, study, settings, campaign)
         except Exception as err:
             return {**campaign, "state": "failed", "error": f"stage {stage}: {_reason(err)}"}
+        designs, runs_by_design = {}, {}
         while specs:
-            designs, runs_by_design = {}, {}
             for spec in specs:
                 design_id, next_id = next_id, next_id + 1
                 designs[design_id] = {"id": design_id, "parameters": spec.parameters}
@@ -235,9 +236,10 @@ def run_locally(workflow: Workflow, study: dict, settings: dict, runner: LocalRu
                     next_id += 1
             for runs in runs_by_design.values():
                 for record in runs:
-                    state, fields = runner.result(record["key"])
-                    record.update({"state": state, **fields})
-            campaign["designs"].setdefault(stage, []).extend(designs)
+                    if "state" not in record:
+                        state, fields = runner.result(record["key"])
+                        record.update({"state": state, **fields})
+            campaign["designs"][stage] = list(designs)
             reason = _unfinished(runs_by_design)
             if reason:
                 return {**campaign, "state": "failed", "error": f"stage {stage}: {reason}"}

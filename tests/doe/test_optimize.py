@@ -61,3 +61,19 @@ def test_log_scaled_path_steps_are_equal_in_log10():
 
     path = equal_step_path([Factor("K", 1e8, 1e12, scale="log10")], {"K": -1.0}, n_steps=5)
     assert np.allclose(np.log10(path["K"]), [12, 11, 10, 9, 8])
+
+
+def test_near_gives_the_nearest_point_on_the_target_and_a_search_when_out_of_reach():
+    plane = ResponseSurface.from_equation(["A", "B"], {"Intercept": 0, "A": 1, "B": 1})
+    # ŷ = A + B: from (0.5, −0.5), where ŷ = 0, the nearest point with ŷ = 0.5 lies along
+    # the normal (1, 1): (0.75, −0.25)
+    result = optimize({"y": plane}, [Goal("y", "target", -2, 2.5, 0.5)],
+                      near={"A": 0.5, "B": -0.5})
+    assert len(result.solutions) == 1
+    best = result.solutions[0]
+    assert best.coded == pytest.approx({"A": 0.75, "B": -0.25}, abs=1e-6)
+    assert best.desirability == pytest.approx(1.0)
+    # ŷ = 2.4 lies outside the box (ŷ ≤ 2 there): the search ends at the corner nearest it
+    far = optimize({"y": plane}, [Goal("y", "target", -2, 2.5, 2.4)],
+                   near={"A": 0.5, "B": -0.5}).solutions[0]
+    assert far.coded == pytest.approx({"A": 1.0, "B": 1.0}, abs=1e-4)

@@ -39,6 +39,7 @@ def simulate(request: SimulationRequest, progress) -> SimulationOutput:
 
 
 PAPER_RESOLUTION_OFFSET = 1.05
+FAST_RATIO_SLOPE = 0.1
 
 
 def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
@@ -47,7 +48,9 @@ def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
     Fb = 400 + 150·a − 60·b + 30·a·b − 40·a² + 10·c with a = (A − 7.81e11)/2e11,
     b = (B − 7.71e10)/2e10 and c = (C − 2.49e8)/6.1e7; H has no effect.  Each
     packing (the run's seed) shifts it by up to ±6 N. At the ``paper`` specimen fidelity
-    the whole response is 5 % higher (a resolution offset for multi-fidelity campaigns).
+    the whole response is 5 % higher (a resolution offset for multi-fidelity campaigns); at
+    ``fast`` it is (1 + 0.1·a) times the default's, so that the ratio between ``fast`` and
+    ``paper`` moves across the space, as a DEM's does.
     """
     time.sleep(float(os.environ.get("BONDCAL_STANDIN_DELAY_S", "0.05")))
     progress(1.0)
@@ -57,7 +60,7 @@ def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
     packing = 2.0 * ((request.seed % 7) - 3)
     force = 400 + 150 * a - 60 * b + 30 * a * b - 40 * a * a + 10 * c + packing
     fidelity = (request.study.get("specimen") or {}).get("fidelity")
-    force *= PAPER_RESOLUTION_OFFSET if fidelity == "paper" else 1.0
+    force *= {"paper": PAPER_RESOLUTION_OFFSET, "fast": 1 + FAST_RATIO_SLOPE * a}.get(fidelity, 1.0)
     return SimulationOutput({"Fb_N": force}, engine_version="standin-1",
                             curve={"displacement_m": [0.0, 0.001, 0.002],
                                    "force_n": [0.0, force, 0.3 * force]})

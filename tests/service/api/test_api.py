@@ -42,11 +42,14 @@ def test_a_box_behnken_design_runs_on_the_pool_and_is_analysed(server):
     assert coefficients["A"] == pytest.approx(100) and coefficients["B"] == pytest.approx(-40)
     sheet = httpx.get(f"{server}/api/v1/designs/{design['id']}/runs", params={"format": "csv"})
     assert sheet.headers["content-type"].startswith("text/csv")
-    assert sheet.text.splitlines()[0] == "run_id,run_order,std_order,seed,A,B,C,H,state"
+    assert sheet.text.splitlines()[0] == ("run_id,run_order,std_order,seed,state,A [N/m^3],"
+                                          "B [N/m^3],C [Pa],H [Pa],A (coded),B (coded),"
+                                          "C (coded)")
 
 
 def test_external_design_takes_posted_results_once(server):
-    study_id = httpx.post(f"{server}/api/v1/studies", json={**STUDY, "name": "ext"}).json()["id"]
+    study_id = httpx.post(f"{server}/api/v1/studies", json={
+        **STUDY, "name": "ext", "simulator": "external"}).json()["id"]
     design = httpx.post(f"{server}/api/v1/studies/{study_id}/designs",
                         json={"kind": "plackett-burman", "external": True}).json()
     runs = httpx.get(f"{server}/api/v1/designs/{design['id']}/runs").json()["items"]
@@ -167,7 +170,8 @@ def test_chunked_bodies_without_content_length_are_counted_against_the_limit(ser
 
 def test_chunked_results_upload_over_the_limit_stores_nothing(server):
     study_id = httpx.post(f"{server}/api/v1/studies",
-                          json={**STUDY, "name": "chunked-csv"}).json()["id"]
+                          json={**STUDY, "name": "chunked-csv",
+                                "simulator": "external"}).json()["id"]
     design = httpx.post(f"{server}/api/v1/studies/{study_id}/designs",
                         json={"kind": "plackett-burman", "external": True}).json()
     runs = httpx.get(f"{server}/api/v1/designs/{design['id']}/runs").json()["items"]
@@ -190,6 +194,9 @@ def test_bearer_token_guards_everything_but_health(tmp_path):
     finally:
         process.terminate()
         process.wait(timeout=30)
+    banner = next(tmp_path.glob("server-*.log")).read_text().splitlines()[0]
+    assert banner.startswith(f"bondcal serving on {base} (bearer-token auth on; database "
+                             "sqlite:///")
 
 
 @pytest.mark.slow
@@ -270,13 +277,14 @@ def test_eight_clients_for_30_seconds_get_no_5xx_and_no_locked_database(server):
 
     def client(index: int) -> None:
         with httpx.Client(base_url=server, timeout=30) as http:
-            study = http.post("/api/v1/studies", json={**STUDY, "name": f"load-{index}"})
-            study_id = study.json()["id"]
+            study_ids = [http.post("/api/v1/studies", json={
+                **STUDY, "name": f"load-{index}-{simulator}", "simulator": simulator}
+            ).json()["id"] for simulator in ("dem_core", "external")]
             n = 0
             while time.monotonic() < stop_at:
                 n += 1
-                replies = [http.post(f"/api/v1/studies/{study_id}/designs", json={
-                    "kind": "plackett-burman", "external": n % 2 == 0, "seed": n})]
+                replies = [http.post(f"/api/v1/studies/{study_ids[1 - n % 2]}/designs",
+                                     json={"kind": "plackett-burman", "seed": n})]
                 design_id = replies[0].json().get("id")
                 replies += [http.get(f"/api/v1/designs/{design_id}"),
                             http.get(f"/api/v1/designs/{design_id}/runs"),
@@ -320,7 +328,8 @@ def test_design_progress_streams_as_server_sent_events(server):
 
 
 def test_external_results_upload_as_csv_all_or_nothing(server):
-    study_id = httpx.post(f"{server}/api/v1/studies", json={**STUDY, "name": "csv"}).json()["id"]
+    study_id = httpx.post(f"{server}/api/v1/studies", json={
+        **STUDY, "name": "csv", "simulator": "external"}).json()["id"]
     design = httpx.post(f"{server}/api/v1/studies/{study_id}/designs",
                         json={"kind": "box-behnken", "factors": ["A", "B", "C"],
                               "external": True}).json()
@@ -329,13 +338,17 @@ def test_external_results_upload_as_csv_all_or_nothing(server):
     ids = [line.split(",")[0] for line in sheet[1:]]
     bad = "run_id,Fb_N\n" + "\n".join(f"{i},{600 + k}" for k, i in enumerate(ids[:-1]))
     bad += f"\n{ids[-1]},abc\n"
-    refused = httpx.post(f"{server}/api/v1/designs/{design['id']}/results", content=bad)
+    upload = f"{server}/api/v1/designs/{design['id']}/results"
+    undeclared = httpx.post(upload, content=bad)
+    assert undeclared.status_code == 422 and "declare it as a response" in undeclared.text
+    declared = {"responses": "Fb_N"}
+    refused = httpx.post(upload, content=bad, params=declared)
     assert refused.status_code == 422 and "'abc' is not a number" in refused.text
     assert httpx.get(f"{server}/api/v1/designs/{design['id']}").json()["counts"] == \
         {"queued": 15}
     good = "run_id,Fb_N\n" + "\n".join(f"{i},{600 + k}" for k, i in enumerate(ids))
-    accepted = httpx.post(f"{server}/api/v1/designs/{design['id']}/results", content=good)
+    accepted = httpx.post(upload, content=good, params=declared)
     assert accepted.status_code == 200, accepted.text
     assert accepted.json()["counts"] == {"succeeded": 15}
-    again = httpx.post(f"{server}/api/v1/designs/{design['id']}/results", content=good)
-    assert again.status_code == 409
+    again = httpx.post(upload, content=good, params=declared)
+    assert again.status_code == 200 and again.json()["upload"]["unchanged"] == 15

@@ -136,10 +136,9 @@ def test_a_read_only_database_answers_503_and_reads_still_work(tmp_path):
 # ---- 3. one result per external run, and each client told the truth ----------------
 
 def test_concurrent_results_for_one_run_store_one_and_tell_the_others_409(server, request):
-    study = new_study(server, request.node.name)
+    study = new_study(server, request.node.name, simulator="external")
     design = httpx.post(f"{server}{API}/studies/{study['id']}/designs",
-                        json={"kind": "box-behnken", "factors": ["A", "B", "C"],
-                              "external": True}).json()
+                        json={"kind": "box-behnken", "factors": ["A", "B", "C"]}).json()
     run = httpx.get(f"{server}{API}/designs/{design['id']}/runs").json()["items"][0]
 
     def post(value):
@@ -202,7 +201,7 @@ def test_loopback_means_an_address_or_a_name_that_resolves_to_one(host, loopback
 # ---- 6. CSV downloads are spreadsheet-safe and say they are files ----------------------
 
 def test_the_run_sheet_quotes_formula_cells_and_is_an_attachment(server, request):
-    study = new_study(server, request.node.name, factors=[
+    study = new_study(server, request.node.name, simulator="external", factors=[
         {"name": "=cmd|x", "low": 1.0, "high": 2.0}, {"name": "B", "low": -3.0, "high": -1.0}])
     design = httpx.post(f"{server}{API}/studies/{study['id']}/designs",
                         json={"kind": "user", "external": True,
@@ -212,8 +211,8 @@ def test_the_run_sheet_quotes_formula_cells_and_is_an_attachment(server, request
     assert sheet.headers["content-disposition"] == \
         f'attachment; filename="design-{design["id"]}-runs.csv"'
     header, row = sheet.text.splitlines()[:2]
-    assert header.split(",")[4] == "'=cmd|x"
-    assert row.split(",")[5] == "-2.0"  # a negative number stays a number
+    assert header.split(",")[5] == "'=cmd|x" and header.split(",")[7] == "'=cmd|x (coded)"
+    assert row.split(",")[6] == "-2.0"  # a negative number stays a number
 
 
 # ---- 7. smaller contract gaps ----------------------------------------------------------

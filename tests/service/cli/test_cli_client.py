@@ -68,7 +68,7 @@ def test_submit_with_options_and_wait(server):
 
 
 def test_submit_without_wait_prints_the_created_design(server):
-    study_id = new_study(server, STUDY, "nowait")
+    study_id = new_study(server, {**STUDY, "simulator": "external"}, "nowait")
     result = bondcal(server, "submit", study_id, "--kind", "plackett-burman", "--external",
                      "--json")
     assert result.returncode == 0, result.stderr
@@ -158,3 +158,17 @@ def test_the_token_comes_from_the_flag_or_the_environment(tmp_path):
     finally:
         process.terminate()
         process.wait(timeout=30)
+
+
+def test_the_progress_bar_of_an_external_design_says_it_awaits_uploads():
+    import io
+
+    from service.cli.client import ProgressBar
+
+    out = io.StringIO()
+    bar = ProgressBar(5, file=out)
+    bar({"runs": 8, "counts": {"succeeded": 3, "queued": 5}, "finished_fraction": 0.375,
+         "external": True})
+    bar.close()
+    assert "awaiting uploaded results=5" in out.getvalue()
+    assert "running=" not in out.getvalue()

@@ -13,7 +13,7 @@ import pytest
 from storage import studies
 from storage.database import Database
 from tests.service.server import start_server
-from tests.service.standin import PAPER_RESOLUTION_OFFSET
+from tests.service.standin import FAST_RATIO_SLOPE, PAPER_RESOLUTION_OFFSET
 
 SURFACE = "tests.service.standin:campaign_surface"
 STUDY = {"name": "stand-in stem", "factors": [
@@ -128,6 +128,47 @@ def test_a_multi_fidelity_campaign_screens_coarse_and_calibrates_at_paper(servic
     assert transfer["centre_ratio"] == pytest.approx(PAPER_RESOLUTION_OFFSET, abs=0.03)
     assert outputs["verification"]["all"]["n"] == 3
     assert abs(outputs["verification"]["all"]["mean"] - 470.0) < 0.05 * 470.0
+
+
+def test_a_surface_at_another_resolution_is_corrected_where_it_is_used(service, request):
+    """Surface at ``fast``, verification at ``paper``: the stand-in's ratio between the two,
+    (1 + 0.1·a)/1.05, moves with A, so the ratio at the centre of the ranges misses the
+    target at the surface's optimum. The correction round re-runs that optimum at paper on the
+    calibration packings, solves the surface again through the local ratio, and the
+    verification at the new point hits the target."""
+    study = new_study(service, request, specimen={"fidelity": "fast"})
+    body = {**CAMPAIGN, "verification": {"fidelity": "paper", "extra_specimens": 2}}
+    created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=body)
+    assert created.status_code == 201, created.text
+    campaign = wait_campaign(service, created.json()["id"], lambda c: c["state"] != "running")
+    assert campaign["state"] == "succeeded", campaign["error"]
+    report = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report").json()
+    outputs = report["outputs"]
+    correction, verification = outputs["correction"], outputs["verification"]
+    # the first optimum aimed through the centre's ratio, and missed at paper
+    a_centre = ((STUDY["factors"][0]["low"] + STUDY["factors"][0]["high"]) / 2 - 7.81e11) / 2e11
+    assert correction["aim_before"] == pytest.approx(
+        470.0 * (1 + FAST_RATIO_SLOPE * a_centre) / PAPER_RESOLUTION_OFFSET, rel=1e-9)
+    assert abs(correction["summary"]["relative_error_percent"]) > 3.0
+    final = httpx.get(f"{service}/api/v1/designs/{campaign['designs']['verification'][-1]}")
+    assert final.json()["parameters"]["role"] == "verification"
+    assert sorted(r["seed"] for r in correction["runs"]) == sorted(
+        final.json()["parameters"]["calibration_seeds"])
+    assert correction["ratio"] == pytest.approx(
+        correction["summary"]["mean"] / correction["surface_prediction_before"], rel=1e-12)
+    assert correction["aim"] == pytest.approx(470.0 / correction["ratio"], rel=1e-12)
+    assert outputs["optimum"]["coded"] == correction["coded"] != correction["coded_before"]
+    assert outputs["optimum"]["predicted"] == pytest.approx(correction["aim"], rel=1e-3)
+    # the verification ran at the corrected point and hit the target
+    assert verification["all"]["n"] == 4
+    # (the new packings shift the stand-in by up to ±6 N, 1.3 %)
+    error = abs(verification["all"]["relative_error_percent"])
+    assert error < 2.0 and error < abs(correction["summary"]["relative_error_percent"]) / 3
+    assert verification["verdict"]["verified"] and verification["verdict"]["reasons"] == []
+    assert outputs["timing"]["runs_expected"]["verification"] == 2 + 2 + 2
+    html = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report",
+                     params={"format": "html"}).text
+    assert "Correction between resolutions" in html and "<b>Verified</b>" in html
 
 
 def test_a_box_behnken_stage_in_orthogonal_blocks_runs_one_packing_per_block(service, request):

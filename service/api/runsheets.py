@@ -1,0 +1,225 @@
+"""Run sheets: a design's runs as a spreadsheet to download, fill in and upload as it is.
+
+One row per run: ``run_id``, ``run_order``, ``std_order``, ``seed`` and ``state``; every
+factor in actual units with its unit in the header (``A [N/m^3]``); every design factor
+in coded units (``A (coded)``); and a column per expected response, empty until a result
+is stored. The sheet is written as CSV (formula-safe, :mod:`service.reports.spreadsheet`)
+or as ``.xlsx`` (openpyxl).
+
+An upload is the same sheet with responses filled in, as a raw body or a multipart file,
+CSV (comma, semicolon or tab; a decimal comma with semicolons or tabs) or ``.xlsx``. Its
+columns are recognised by name: the id and state columns, the factors (actual or coded:
+each value is checked against the stored run), and the responses; any other column is
+refused unless declared as a response. Rows whose responses are all empty are runs still
+to do and are left alone.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+from dataclasses import dataclass
+
+import openpyxl
+import pandas as pd
+
+from doe.errors import DataError, Problem
+from doe.tables import parse_csv_text
+
+ID_COLUMNS = ("run_id", "run_order", "std_order", "seed", "state")
+XLSX_MEDIA_TYPE = "application/vnd.openxmlformats-officedocument.spreadsheetml.sheet"
+ZIP_MAGIC = b"PK\x03\x04"
+ACTUAL_REL_TOLERANCE = 1e-6
+CODED_ABS_TOLERANCE = 1e-6
+RESULTS_BODY = {"required": True, "content": {
+    "text/csv": {"schema": {"type": "string"}},
+    XLSX_MEDIA_TYPE: {"schema": {"type": "string", "format": "binary"}},
+    "multipart/form-data": {"schema": {"type": "object", "required": ["file"], "properties": {
+        "file": {"type": "string", "format": "binary"}}}}}}
+_DECIMAL_COMMA = re.compile(r"^[+-]?\d+,\d*([eE][+-]?\d+)?$")
+
+
+def expected_responses(design: dict, study: dict) -> list[str]:
+    """The responses a design's sheet asks for: the design's ``responses``, else the
+    numeric ``measured`` values of its study."""
+    declared = (design.get("parameters") or {}).get("responses")
+    if declared:
+        return list(declared)
+    return [k for k, v in (study.get("measured") or {}).items()
+            if isinstance(v, int | float) and not isinstance(v, bool)]
+
+
+def actual_header(name: str, unit: str | None) -> str:
+    """The header of a factor's actual values: its name and, when it has one, its unit."""
+    return f"{name} [{unit}]" if unit else name
+
+
+def coded_header(name: str) -> str:
+    """The header of a design factor's coded values."""
+    return f"{name} (coded)"
+
+
+def sheet_rows(design: dict, study: dict, runs: list[dict], responses: list[str]
+               ) -> list[list]:
+    """The header and one row per run (responses as stored, else empty)."""
+    units = {f["name"]: f.get("unit") for f in study["factors"]}
+    factors = list(runs[0]["actual"]) if runs else list(design["factors"])
+    coded = list(design["factors"])
+    rows: list[list] = [[*ID_COLUMNS, *[actual_header(n, units.get(n)) for n in factors],
+                         *[coded_header(n) for n in coded], *responses]]
+    for run in runs:
+        stored = run.get("responses") or {}
+        rows.append([run["id"], run["run_order"], run["std_order"], run["seed"], run["state"],
+                     *[run["actual"][n] for n in factors], *[run["coded"][n] for n in coded],
+                     *[stored.get(r, "") for r in responses]])
+    return rows
+
+
+def xlsx_bytes(rows: list[list], title: str) -> bytes:
+    """The rows as a one-sheet ``.xlsx`` workbook (numbers stay numbers)."""
+    book = openpyxl.Workbook()
+    sheet = book.active
+    sheet.title = title[:31]
+    for row in rows:
+        sheet.append(row)
+    out = io.BytesIO()
+    book.save(out)
+    return out.getvalue()
+
+
+def read_upload(body: bytes) -> pd.DataFrame:
+    """An uploaded sheet as a table of text cells: ``.xlsx`` (by its zip signature) or CSV
+    with its delimiter sniffed among comma, semicolon and tab."""
+    if body.startswith(ZIP_MAGIC):
+        return _read_xlsx(body)
+    text = body.decode("utf-8-sig", errors="replace")
+    lines = [line for line in text.splitlines() if line.strip()]
+    if not lines:
+        raise DataError([Problem(None, None, "the results sheet is empty")])
+    try:
+        delimiter = csv.Sniffer().sniff(lines[0], delimiters=",;\t").delimiter
+    except csv.Error:
+        delimiter = ","
+    raw = parse_csv_text(text, "the results sheet", delimiter=delimiter)
+    return raw if delimiter == "," else raw.map(_decimal_point)
+
+
+def _decimal_point(cell):
+    """A cell written with a decimal comma (``1,5E+11``), with a decimal point instead."""
+    text = "" if cell is None else str(cell).strip()
+    return text.replace(",", ".") if _DECIMAL_COMMA.match(text) else cell
+
+
+def _read_xlsx(body: bytes) -> pd.DataFrame:
+    try:
+        book = openpyxl.load_workbook(io.BytesIO(body), read_only=True, data_only=True)
+    except Exception as err:  # openpyxl raises many kinds on a damaged file
+        raise DataError([Problem(None, None, f"the .xlsx file cannot be read: {err}")]) from err
+    rows = [["" if c is None else c for c in row]
+            for row in book.active.iter_rows(values_only=True)]
+    rows = [r for r in rows if any(str(c).strip() for c in r)]
+    if len(rows) < 2:
+        raise DataError([Problem(None, None, "the .xlsx sheet has a header but no runs"
+                                 if rows else "the .xlsx sheet is empty")])
+    header = [str(h).strip() for h in rows[0]]
+    width = len(header)
+    while width and not header[width - 1]:
+        width -= 1
+    return pd.DataFrame([r[:width] + [""] * (width - len(r)) for r in rows[1:]],
+                        columns=header[:width], dtype=object)
+
+
+@dataclass(frozen=True)
+class SheetResults:
+    """What an upload holds: each filled run's responses, and the runs left empty."""
+
+    results: list[tuple[int, dict[str, float]]]
+    empty_run_ids: list[int]
+
+
+def _number(cell, row: int, column: str, problems: list[Problem]) -> float | None:
+    if isinstance(cell, int | float) and not isinstance(cell, bool):
+        value = float(cell)
+    else:
+        text = "" if cell is None else str(cell).strip()
+        if not text:
+            return None
+        try:
+            value = float(text)
+        except ValueError:
+            problems.append(Problem(row, column, f"{text!r} is not a number"))
+            return None
+    if not math.isfinite(value):
+        problems.append(Problem(row, column, f"{cell!r} is not a finite number"))
+        return None
+    return value
+
+
+def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict],
+                  responses: list[str]) -> SheetResults:
+    """Check an uploaded sheet against the design's runs; raises DataError naming each bad
+    cell (row, column and reason), so that nothing is stored from a bad sheet."""
+    units = {f["name"]: f.get("unit") for f in study["factors"]}
+    factors = list(runs[0]["actual"]) if runs else []
+    actual_columns = {c: n for n in factors for c in (actual_header(n, units.get(n)), n)}
+    coded_columns = {coded_header(n): n for n in design["factors"]}
+    names = [str(c) for c in raw.columns]
+    problems = [Problem(None, n, "column name appears more than once")
+                for n in sorted({n for n in names if names.count(n) > 1})]
+    unknown = [c for c in names if c not in ID_COLUMNS and c not in actual_columns
+               and c not in coded_columns and c not in responses]
+    problems += [Problem(None, c, "not a column of the run sheet: declare it as a response "
+                                  "(?responses=NAME) to upload it") for c in unknown]
+    key = "run_id" if "run_id" in names else "run_order" if "run_order" in names else None
+    if key is None:
+        problems.append(Problem(None, "run_id", "the sheet needs a run_id (or run_order) "
+                                                "column to match rows to runs"))
+    filled_columns = [c for c in names if c in responses]
+    if not filled_columns:
+        problems.append(Problem(None, None, f"no response column; expected one of "
+                                            f"{responses or 'the declared responses'}"))
+    if key is None or not filled_columns:
+        raise DataError(problems)
+    by_key = {r["id" if key == "run_id" else "run_order"]: r for r in runs}
+    results, empty, seen = [], [], set()
+    for i, row in enumerate(raw.to_dict("records"), start=1):
+        ident = _number(row[key], i, key, problems)
+        run = by_key.get(int(ident)) if ident is not None and ident == int(ident) else None
+        if run is None:
+            if ident is not None or not problems:
+                problems.append(Problem(i, key, f"{row[key]!r} is not a run of design "
+                                                f"{design['id']}"))
+            continue
+        if run["id"] in seen:
+            problems.append(Problem(i, key, f"run {run['id']} appears twice"))
+        seen.add(run["id"])
+        for column, name in actual_columns.items():
+            if column in row:
+                value = _number(row[column], i, column, problems)
+                stored = run["actual"][name]
+                if value is not None and not math.isclose(value, stored,
+                                                           rel_tol=ACTUAL_REL_TOLERANCE):
+                    problems.append(Problem(i, column, f"run {run['id']}: {value!r} differs "
+                                                       f"from the run's {stored!r}"))
+        for column, name in coded_columns.items():
+            if column in row:
+                value = _number(row[column], i, column, problems)
+                stored = run["coded"][name]
+                if value is not None and abs(value - stored) > CODED_ABS_TOLERANCE:
+                    problems.append(Problem(i, column, f"run {run['id']}: coded {value!r} "
+                                                       f"differs from the run's {stored!r}"))
+        values = {c: _number(row[c], i, c, problems) for c in filled_columns}
+        given = {c: v for c, v in values.items() if v is not None}
+        if not given:
+            empty.append(run["id"])
+        elif len(given) < len(values):
+            problems += [Problem(i, c, f"run {run['id']}: empty, while other responses of "
+                                       "the run are given") for c, v in values.items()
+                         if v is None and str(row[c]).strip() == ""]
+        else:
+            results.append((run["id"], given))
+    if problems:
+        raise DataError(problems)
+    return SheetResults(results, empty)
