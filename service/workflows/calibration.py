@@ -898,9 +898,11 @@ class Calibration:
             return finish_timing(study, settings, runs_by_design, campaign, designs,
                                  self.parallel_runs)
         if stage == "verification":
-            return finish_verification(study, settings, runs_by_design, campaign, designs)
-        outcome = {"screening": finish_screening, "ascent": finish_ascent,
-                   "box-behnken": finish_box_behnken}[stage](study, settings, runs, campaign)
+            outcome = finish_verification(study, settings, runs_by_design, campaign, designs)
+        else:
+            outcome = {"screening": finish_screening, "ascent": finish_ascent,
+                       "box-behnken": finish_box_behnken}[stage](study, settings, runs,
+                                                                 campaign)
         _with_pilot_speed(outcome.more_designs, campaign)
         return outcome
 

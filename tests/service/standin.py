@@ -40,6 +40,7 @@ def simulate(request: SimulationRequest, progress) -> SimulationOutput:
 
 PAPER_RESOLUTION_OFFSET = 1.05
 FAST_RATIO_SLOPE = 0.1
+SUGGESTED_SPEED_M_S = 0.5
 
 
 def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
@@ -50,7 +51,8 @@ def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
     packing (the run's seed) shifts it by up to ±6 N. At the ``paper`` specimen fidelity
     the whole response is 5 % higher (a resolution offset for multi-fidelity campaigns); at
     ``fast`` it is (1 + 0.1·a) times the default's, so that the ratio between ``fast`` and
-    ``paper`` moves across the space, as a DEM's does.
+    ``paper`` moves across the space, as a DEM's does. Like dem_core, it suggests a
+    loading speed for the next run (0.5 m/s), which a campaign takes as its pilot speed.
     """
     time.sleep(float(os.environ.get("BONDCAL_STANDIN_DELAY_S", "0.05")))
     progress(1.0)
@@ -63,7 +65,9 @@ def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
     force *= {"paper": PAPER_RESOLUTION_OFFSET, "fast": 1 + FAST_RATIO_SLOPE * a}.get(fidelity, 1.0)
     return SimulationOutput({"Fb_N": force}, engine_version="standin-1",
                             curve={"displacement_m": [0.0, 0.001, 0.002],
-                                   "force_n": [0.0, force, 0.3 * force]})
+                                   "force_n": [0.0, force, 0.3 * force],
+                                   "diagnostics": {"quasi_static": {
+                                       "suggested_speed_m_s": SUGGESTED_SPEED_M_S}}})
 
 
 def discrepancy_surface(request: SimulationRequest, progress) -> SimulationOutput:

@@ -13,7 +13,11 @@ import pytest
 from storage import studies
 from storage.database import Database
 from tests.service.server import start_server
-from tests.service.standin import FAST_RATIO_SLOPE, PAPER_RESOLUTION_OFFSET
+from tests.service.standin import (
+    FAST_RATIO_SLOPE,
+    PAPER_RESOLUTION_OFFSET,
+    SUGGESTED_SPEED_M_S,
+)
 
 SURFACE = "tests.service.standin:campaign_surface"
 STUDY = {"name": "stand-in stem", "factors": [
@@ -166,6 +170,11 @@ def test_a_surface_at_another_resolution_is_corrected_where_it_is_used(service, 
     assert error < 2.0 and error < abs(correction["summary"]["relative_error_percent"]) / 3
     assert verification["verdict"]["verified"] and verification["verdict"]["reasons"] == []
     assert outputs["timing"]["runs_expected"]["verification"] == 2 + 2 + 2
+    # the probe and the verification both run at the timing run's pilot speed
+    speeds = [httpx.get(f"{service}/api/v1/designs/{d}").json()["parameters"]
+              ["study_overrides"]["rig"]["first_speed_m_s"]
+              for d in campaign["designs"]["verification"]]
+    assert speeds == [SUGGESTED_SPEED_M_S, SUGGESTED_SPEED_M_S]
     html = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report",
                      params={"format": "html"}).text
     assert "Correction between resolutions" in html and "<b>Verified</b>" in html
