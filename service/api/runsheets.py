@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import openpyxl
 import pandas as pd
+from openpyxl.cell.cell import ILLEGAL_CHARACTERS_RE
 
 from doe.errors import DataError, Problem
 from doe.tables import parse_csv_text
@@ -78,7 +79,13 @@ def sheet_rows(design: dict, study: dict, runs: list[dict], responses: list[str]
 
 
 def xlsx_bytes(rows: list[list], title: str) -> bytes:
-    """The rows as a one-sheet ``.xlsx`` workbook (numbers stay numbers)."""
+    """The rows as a one-sheet ``.xlsx`` workbook (numbers stay numbers). A text cell with
+    a control character, which the format cannot hold, is refused naming its column."""
+    bad = sorted({str(rows[0][j]) for row in rows for j, cell in enumerate(row)
+                  if isinstance(cell, str) and ILLEGAL_CHARACTERS_RE.search(cell)})
+    if bad:
+        raise DataError([Problem(None, name, "holds a control character, which .xlsx cannot "
+                                             "store; download format=csv") for name in bad])
     book = openpyxl.Workbook()
     sheet = book.active
     sheet.title = title[:31]

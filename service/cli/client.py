@@ -20,6 +20,10 @@ class ClientError(Exception):
     """The service could not be reached or refused a request; the message is one line."""
 
 
+class ServiceUnreachable(ClientError):
+    """The service did not answer (down, restarting) or answered 503 (busy database)."""
+
+
 def connect(url: str, token: str | None = None,
             timeout_s: float = 30.0) -> httpx.Client:
     """An ``httpx.Client`` for the service at ``url``, with the bearer ``token`` if given."""
@@ -40,7 +44,7 @@ def _failure(response: httpx.Response) -> ClientError:
 
 
 def _unreachable(client: httpx.Client, error: httpx.HTTPError) -> ClientError:
-    return ClientError(f"cannot talk to the service at {client.base_url}: "
+    return ServiceUnreachable(f"cannot talk to the service at {client.base_url}: "
                        f"{type(error).__name__}: {error}".rstrip(": "))
 
 
@@ -50,6 +54,8 @@ def request_json(client: httpx.Client, method: str, path: str, **kwargs) -> dict
         response = client.request(method, path, **kwargs)
     except httpx.HTTPError as error:
         raise _unreachable(client, error) from None
+    if response.status_code == 503:
+        raise ServiceUnreachable(str(_failure(response)))
     if response.is_error:
         raise _failure(response)
     try:

@@ -7,12 +7,14 @@
 # numbers give 134 N.
 #
 # Multi-fidelity plan (README, "Paper-resolution campaign"): the Plackett–Burman screening
-# and the steepest-ascent path at the coarse resolution (2/1 mm), the Box–Behnken surface at
-# the fast one (1.4/0.7 mm) in three orthogonal blocks of nine runs, one packing each, and
-# the verification at the paper resolution on 8 packings (the 3 of the surface and 5 new).
-# The forces are not converged between resolutions (at the centre of Table 1: 876, 801 and
-# 679 N at coarse, fast and paper), so each coarser stage aims at the target times its
-# resolution's ratio to paper's at the centre (the timing runs), and the report shows how the
+# at the coarse resolution (2/1 mm) on 2 packings, the steepest-ascent path and the
+# Box–Behnken surface at the fast one (1.4/0.7 mm), the surface in three orthogonal blocks
+# of nine runs, one packing each, and the verification at the paper resolution: first the
+# correction round (the surface's optimum on the 3 calibration packings gives the local
+# ratio between fast and paper; the surface is solved again through it), then the
+# corrected optimum on 8 packings (the 3 of the surface and 5 new). The forces are not
+# converged between resolutions, so the fast stages first aim at the target times the
+# ratio of the centre's responses (the timing runs), and the report shows how the
 # screening's factor ranking carried over to the surface.
 #
 # First speed 1.2 m/s: at 0.5 m/s the centre peaked 37.6 periods T₁ in at paper resolution

@@ -52,11 +52,13 @@ campaign:
   specimens: 3
   seed: 1
   screening:
+    specimens: 2
     rule: p-value
     alpha: 0.05
     min_factors: 3
     max_factors: 4
   ascent:
+    specimens: 2
     n_steps: 5
     max_extensions: 2
     extension_steps: 2

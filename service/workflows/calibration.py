@@ -635,8 +635,9 @@ def resolution_transfer(study: dict, settings: dict, campaign: dict, runs: list[
     coded units) from the screening, next to the same effect from the Box–Behnken fit's
     linear coefficient b (2·b per Box–Behnken half-range, rescaled to the screening's):
     the ranking by size and the signs should agree. And the response at the path's best
-    step (screening resolution) next to the Box–Behnken centre, the same point at the finer
-    resolution. None when both stages run at one resolution.
+    step (at the path's resolution) next to the Box–Behnken centre, the same point at the
+    surface's: their ratio is a resolution ratio when the two differ, the packings' scatter
+    otherwise. None when the screening and the surface run at one resolution.
     """
     coarse = stage_fidelity(study, settings, "screening")
     fine = stage_fidelity(study, settings, "box-behnken")
@@ -661,13 +662,14 @@ def resolution_transfer(study: dict, settings: dict, campaign: dict, runs: list[
     best = steps[campaign["outputs"]["ascent"]["best_step"] - 1][response]
     centre = [r["responses"][response] for r in runs
               if all(abs(v) < 1e-9 for v in r["coded"].values())]
-    return {"screening_fidelity": coarse, "box_behnken_fidelity": fine, "effects": rows,
+    return {"screening_fidelity": coarse, "box_behnken_fidelity": fine,
+            "path_fidelity": stage_fidelity(study, settings, "ascent"), "effects": rows,
             "ranking": {k: [r["factor"] for r in order] for k, order in
                         zip(("screening", "box_behnken"), by_size, strict=True)},
             "ranking_agrees": [r["factor"] for r in by_size[0]]
             == [r["factor"] for r in by_size[1]] and signs,
-            "signs_agree": signs, f"best_step_{response}_{coarse}": best,
-            f"centre_{response}_{fine}": float(np.mean(centre)),
+            "signs_agree": signs, "best_step_response": best,
+            "centre_response": float(np.mean(centre)),
             "centre_ratio": float(np.mean(centre)) / best}
 
 

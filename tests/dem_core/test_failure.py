@@ -88,3 +88,22 @@ def test_a_core_weak_in_shear_cracks_from_its_neutral_axis_in_shear():
     failure = run_simulation(spec).failure
     assert failure["failed"] and failure["mode"] == SHEAR and failure["tensile_share"] == 0
     assert abs(failure["location_m"][2]) < RADIUS / 2
+
+
+def test_a_stiff_skin_round_a_soft_core_crushes_under_a_narrow_indenter():
+    """A skin ring as stiff and strong as the seed's core round a core 700 times softer
+    than the seed's: under a 1 mm indenter the ring's local bending beneath the load breaks
+    it first (crushing under the indenter, from the compression side's outer third), while
+    under the default 5 mm indenter the same specimen fails in flexure at mid-span."""
+    parameters = {"core_core.normal_stiffness": 1e9, "core_core.shear_stiffness": 1e8,
+                  "skin_skin.normal_stiffness": 7e11, "skin_skin.shear_stiffness": 9e10,
+                  "skin_skin.critical_normal_stress": 9e7,
+                  "skin_skin.critical_shear_stress": 2.5e8}
+    spec = spec_for("three-point-bending", "coarse", threads=1, parameters=parameters)
+    narrow = run_simulation(dataclasses.replace(
+        spec, rig=dataclasses.replace(spec.rig, indenter_radius_m=0.001))).failure
+    assert narrow["failed"] and narrow["mode"] == UNDER_INDENTER
+    x, _, z = narrow["location_m"]
+    assert z > RADIUS / 3 and abs(x - LENGTH / 2) < RADIUS
+    wide = run_simulation(spec).failure
+    assert wide["failed"] and wide["mode"] == FLEXURE and wide["location_m"][2] < 0

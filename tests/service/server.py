@@ -17,8 +17,8 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(tmp_path, *extra, env=None):
-    port = free_port()
+def start_server(tmp_path, *extra, env=None, port=None):
+    port = port or free_port()
     log_path = tmp_path / f"server-{port}.log"
     log = log_path.open("wb")
     process = subprocess.Popen(

@@ -34,8 +34,8 @@ def fuzz(operation, base: str, failures: list, mode: GenerationMode, examples: i
         kind = kind if isinstance(kind, str) else ",".join(kind)  # schemathesis: a list
         plain_4xx = 400 <= response.status_code < 500 and not kind.startswith(PROBLEM)
         if response.status_code >= 500 or plain_4xx:
-            failures.append((mode.value, operation.label, case.path_parameters, case.body,
-                             response.status_code, response.text[:300]))
+            failures.append((mode.value, operation.label, case.path_parameters, case.query,
+                             case.body, response.status_code, response.text[:300]))
 
     try:
         call()

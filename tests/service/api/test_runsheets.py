@@ -170,3 +170,12 @@ def test_a_design_that_contradicts_its_study_simulator_is_refused(server, reques
     campaign = httpx.post(f"{server}{API}/studies/{external['id']}/campaigns",
                           json={"response": "Fb_N", "target": 600.0})
     assert campaign.status_code == 422 and campaign.json()["errors"][0]["field"] == "simulator"
+
+
+def test_a_sheet_that_xlsx_cannot_hold_is_refused_naming_the_column(server, request):
+    design = external_design(server, request)
+    refused = httpx.get(f"{server}{API}/designs/{design['id']}/runs",
+                        params={"format": "xlsx", "responses": "bad\x01name"})
+    assert refused.status_code == 422, refused.text
+    assert refused.json()["errors"][0]["field"] == "bad\x01name"
+    assert "format=csv" in refused.json()["detail"]

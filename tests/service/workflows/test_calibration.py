@@ -2,14 +2,18 @@
 validation of the request, and a service killed mid-campaign that finishes with no
 duplicate runs."""
 
+import io
 import os
 import re
 import signal
+import threading
 import time
 
 import httpx
 import pytest
 
+from service.cli.campaigns import follow_campaign
+from service.cli.client import connect
 from storage import studies
 from storage.database import Database
 from tests.service.server import start_server
@@ -231,28 +235,36 @@ def test_a_bad_campaign_is_refused_naming_the_field(service, request, body, fiel
 
 
 def test_a_campaign_survives_a_killed_service_without_duplicate_runs(database, tmp_path):
-    """On SQLite and on PostgreSQL: kill -9 of the whole service in the Box–Behnken stage."""
+    """On SQLite and on PostgreSQL: kill -9 of the whole service in the Box–Behnken stage,
+    a restart on the same port, and ``bondcal calibrate``'s poller following throughout."""
     env = {"BONDCAL_STANDIN_DELAY_S": "0.3", "BONDCAL_LEASE_S": "2"}
     url = database.url
     database.dispose()
     process, base = start_server(tmp_path, "--simulator", SURFACE, "--database", url,
                                  env=env)
+    followed = {}
     try:
         study = httpx.post(f"{base}/api/v1/studies", json=STUDY).json()
         campaign = httpx.post(f"{base}/api/v1/studies/{study['id']}/campaigns",
                               json=CAMPAIGN).json()
+        follower = threading.Thread(target=lambda: followed.update(follow_campaign(
+            connect(base), campaign["id"], interval_s=0.2, file=io.StringIO())))
+        follower.start()
         wait_campaign(base, campaign["id"], lambda c: c["stage"] == "box-behnken"
                       and c["runs"]["counts"].get("running", 0) > 0)
     finally:
         os.killpg(process.pid, signal.SIGKILL)
         process.wait(30)
+    time.sleep(2)  # the poller finds no service for a while
     process, base = start_server(tmp_path, "--simulator", SURFACE, "--database", url,
-                                 env=env)
+                                 env=env, port=int(base.rsplit(":", 1)[1]))
     try:
         done = wait_campaign(base, campaign["id"], lambda c: c["state"] != "running")
+        follower.join(60)
     finally:
         stop(process)
     assert done["state"] == "succeeded", done["error"]
+    assert followed["state"] == "succeeded" and followed["id"] == campaign["id"]
     db = Database(url)
     ids = [d for stage in done["designs"].values() for d in stage]
     assert sorted(ids) == studies.design_ids(db, study["id"])
@@ -356,3 +368,25 @@ def test_a_censored_box_behnken_run_stops_the_campaign_naming_it():
     with pytest.raises(CampaignError, match=r"box-behnken: 1 run\(s\) did not fail .* run 7 "
                                             r"\(packing 11\) at A = 3, B = 2, C = 1"):
         finish_box_behnken({}, {"response": "Fb_N", "target": 470.0}, runs, campaign)
+
+
+@pytest.mark.parametrize("name", ["campaign.yaml", "campaign-paper.yaml"])
+def test_the_shipped_campaign_files_are_valid_and_resolve_their_stages(name):
+    import yaml
+
+    from service.api.schemas import CampaignIn, StudyIn
+    from service.cli.demo import SEED_DATA
+    from service.workflows.calibration import corrects_resolution, stage_table
+
+    document = yaml.safe_load((SEED_DATA / name).read_text())
+    study = StudyIn.model_validate(document["study"]).model_dump()
+    settings = CampaignIn.model_validate(document["campaign"]).model_dump()
+    table = {row["stage"]: (row["fidelity"], row["packings"])
+             for row in stage_table(study, settings)}
+    if name == "campaign-paper.yaml":  # the plan the README's table states
+        assert table == {"screening": ("coarse", 2), "ascent": ("fast", 2),
+                         "box-behnken": ("fast", 3), "verification": ("paper", 8)}
+        assert corrects_resolution(study, settings)
+    else:
+        assert {f for f, _ in table.values()} == {"coarse"}
+        assert not corrects_resolution(study, settings)
