@@ -207,9 +207,11 @@ def optimize(surfaces: Mapping[str, ResponseSurface], goals: Sequence[Goal],
         x = _polish(problem, start, box)
         if problem.overall(x) < 1 - EXACT:
             x = _polish(problem, _search(problem, x, box), box)
+        note = ("the solution nearest the given settings that meets the goals"
+                if problem.overall(x) >= 1 - EXACT else
+                "the goals cannot all be met: the best solution found from the given settings")
         return OptimizationResult([_solution(problem, x, levels, alpha, robust=False)], False,
-                                  ["the solution nearest the given settings that meets the "
-                                   "goals"])
+                                  [note])
     starts = qmc.scale(qmc.Sobol(len(factors), scramble=True, seed=seed).random(n_starts),
                        box[:, 0], box[:, 1])
     starts = np.vstack([box.mean(axis=1), starts])

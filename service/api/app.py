@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import time
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
@@ -88,6 +89,15 @@ class Settings:
     api_token: str | None = None
     max_body_bytes: int = 16 * 1024 * 1024
     lease_s: float = 30.0
+
+
+def design_levels(design: dict, study: dict) -> list[Factor]:
+    """The levels a design's coded values refer to: those it stored (a campaign's
+    Box–Behnken region), else its study's factors."""
+    stored = {f["name"]: Factor(f["name"], f["low"], f["high"], scale=f["scale"])
+              for f in (design["parameters"] or {}).get("levels") or []}
+    by_name = stored or {f["name"]: study_factor(f) for f in study["factors"]}
+    return [by_name[f] for f in design["factors"]]
 
 
 def refuse_external_campaign(study: dict) -> None:
@@ -372,7 +382,8 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         new = [(i, values, None) for i, values in sheet.results
                if stored[i]["state"] != "succeeded"]
         changed = sorted(i for i, values in sheet.results if stored[i]["state"] == "succeeded"
-                         and stored[i]["responses"] != values)
+                         and any(not math.isclose(stored[i]["responses"].get(k, math.nan), v)
+                                 for k, v in values.items()))
         if changed:
             raise HTTPException(409, f"runs {changed} already hold other results; correct a "
                                      "result with PUT /runs/{id}/result. Nothing was stored")
@@ -423,9 +434,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         values = "actual" if kind == "steepest-ascent" else "coded"
         table = pd.DataFrame([{**{f: r[values][f] for f in design["factors"]},
                                response: r["responses"][response]} for r in runs])
-        study = studies.get_study(database, design["study_id"])
-        by_name = {f["name"]: study_factor(f) for f in study["factors"]}
-        levels = [by_name[f] for f in design["factors"]]
+        levels = design_levels(design, studies.get_study(database, design["study_id"]))
         output = analyze_table(table, response, design["factors"], kind, model, levels,
                                units=values, target=target)
         analysis_id = studies.store_analysis(
@@ -452,11 +461,9 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                                                  "optimise")])
         table = pd.DataFrame([{**{f: r["coded"][f] for f in design["factors"]},
                                **{n: r["responses"][n] for n in names}} for r in runs])
-        study = studies.get_study(database, design["study_id"])
-        by_name = {f["name"]: study_factor(f) for f in study["factors"]}
+        levels = design_levels(design, studies.get_study(database, design["study_id"]))
         output = optimize_responses(table, [g.model_dump() for g in body.goals],
-                                    design["factors"], kind, body.model,
-                                    [by_name[f] for f in design["factors"]], body.n_starts,
+                                    design["factors"], kind, body.model, levels, body.n_starts,
                                     body.seed, body.max_solutions, units="coded")
         analysis_id = studies.store_analysis(
             database, design_id, "optimisation",

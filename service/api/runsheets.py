@@ -7,7 +7,8 @@ is stored. The sheet is written as CSV (formula-safe, :mod:`service.reports.spre
 or as ``.xlsx`` (openpyxl).
 
 An upload is the same sheet with responses filled in, as a raw body or a multipart file,
-CSV (comma, semicolon or tab; a decimal comma with semicolons or tabs) or ``.xlsx``. Its
+CSV (comma, semicolon or tab; a decimal comma with semicolons, where a comma cannot be a
+thousands separator) or ``.xlsx``. Its
 columns are recognised by name: the id and state columns, the factors (actual or coded:
 each value is checked against the stored run), and the responses; any other column is
 refused unless declared as a response. Rows whose responses are all empty are runs still
@@ -98,7 +99,8 @@ def xlsx_bytes(rows: list[list], title: str) -> bytes:
 
 def read_upload(body: bytes) -> pd.DataFrame:
     """An uploaded sheet as a table of text cells: ``.xlsx`` (by its zip signature) or CSV
-    with its delimiter sniffed among comma, semicolon and tab."""
+    with its delimiter sniffed among comma, semicolon and tab (decimal commas with
+    semicolons only: ``1,500`` in a tab-separated file may be a thousands separator)."""
     if body.startswith(ZIP_MAGIC):
         return _read_xlsx(body)
     text = body.decode("utf-8-sig", errors="replace")
@@ -110,7 +112,7 @@ def read_upload(body: bytes) -> pd.DataFrame:
     except csv.Error:
         delimiter = ","
     raw = parse_csv_text(text, "the results sheet", delimiter=delimiter)
-    return raw if delimiter == "," else raw.map(_decimal_point)
+    return raw.map(_decimal_point) if delimiter == ";" else raw
 
 
 def _decimal_point(cell):

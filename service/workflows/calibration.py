@@ -154,7 +154,9 @@ def _design(kind: str, stage: str, chosen: list[Factor], coded, held: dict, stud
             settings: dict, parameters: dict, seeds: list[int] | None = None,
             point_seeds: list[int] | None = None) -> DesignSpec:
     """A stage's design at the stage's resolution: every point on the stage's packings
-    (or on ``seeds``), or each point on its own packing (``point_seeds``)."""
+    (or on ``seeds``), or each point on its own packing (``point_seeds``). Its parameters
+    keep the ``levels`` its coded values refer to (the Box–Behnken stage's are narrower
+    than the study's)."""
     seeds = stage_seeds(settings, stage) if seeds is None else seeds
     runs = make_runs(chosen, coded, held, settings["seed"], True,
                      None if point_seeds else seeds, point_seeds)
@@ -163,9 +165,10 @@ def _design(kind: str, stage: str, chosen: list[Factor], coded, held: dict, stud
     if (settings.get(STAGE_KEYS[stage]) or {}).get("fidelity"):
         overrides["specimen"] = {"fidelity": fidelity}
     extra = {"study_overrides": overrides} if overrides else {}
+    levels = [{"name": f.name, "low": f.low, "high": f.high, "scale": f.scale} for f in chosen]
     return DesignSpec(kind, [f.name for f in chosen], np.asarray(coded, float).tolist(), runs,
-                      {**parameters, **extra, "held": held, "specimen_seeds": seeds,
-                       "fidelity": fidelity, "campaign": True},
+                      {"levels": levels, **parameters, **extra, "held": held,
+                       "specimen_seeds": seeds, "fidelity": fidelity, "campaign": True},
                       max_attempts=settings["max_attempts"])
 
 
@@ -707,7 +710,8 @@ def start_verification(study: dict, settings: dict, campaign: dict) -> list[Desi
     the surface is at a coarser resolution, first the correction round: the optimum at
     the verification's resolution on the calibration packings (see :func:`correct_optimum`)."""
     optimum, levels = campaign["outputs"]["optimum"], _bbd_levels(campaign)
-    if not corrects_resolution(study, settings):
+    if not corrects_resolution(study, settings) or \
+            "runs" not in campaign["outputs"]["box_behnken"]:  # a surface fitted before the round
         return _verification_designs(study, settings, levels, optimum)
     coded = np.array([[optimum["coded"][f.name] for f in levels]])
     return [_design("user", "verification", levels, coded,
@@ -733,6 +737,10 @@ def correct_optimum(study: dict, settings: dict, campaign: dict, runs: list[dict
     first = campaign["outputs"]["optimum"]
     values = [float(r["responses"][response]) for r in sorted(runs, key=lambda r: r["seed"])]
     mean = float(np.mean(values))
+    if not (mean > 0 and first["predicted"] > 0):
+        raise CampaignError(f"verification (correction round): the ratio between resolutions "
+                            f"needs positive responses, not {mean:.4g} against the surface's "
+                            f"{first['predicted']:.4g}")
     ratio = mean / first["predicted"]
     aim = target / ratio
     levels = _bbd_levels(campaign)

@@ -71,7 +71,7 @@ def test_the_sheet_has_ids_state_actual_with_units_coded_and_empty_responses(ser
     assert float(first[9]) == runs[int(first[0])]["coded"]["A"]
 
 
-@pytest.mark.parametrize("delimiter, decimal", [(",", "."), (";", ","), ("\t", ",")])
+@pytest.mark.parametrize("delimiter, decimal", [(",", "."), (";", ","), ("\t", ".")])
 def test_the_filled_csv_uploads_as_it_is(server, request, delimiter, decimal):
     design = external_design(server, request)
     body = fill_csv(sheet(server, design).text, lambda run_id: 600.5 + run_id,
@@ -179,3 +179,11 @@ def test_a_sheet_that_xlsx_cannot_hold_is_refused_naming_the_column(server, requ
     assert refused.status_code == 422, refused.text
     assert refused.json()["errors"][0]["field"] == "bad\x01name"
     assert "format=csv" in refused.json()["detail"]
+
+
+def test_a_comma_in_a_tab_separated_sheet_is_not_read_as_a_decimal_point(server, request):
+    design = external_design(server, request)
+    run_id = httpx.get(f"{server}{API}/designs/{design['id']}/runs").json()["items"][0]["id"]
+    refused = httpx.post(f"{server}{API}/designs/{design['id']}/results",
+                         content=f"run_id\tFb_N\n{run_id}\t1,500\n")
+    assert refused.status_code == 422 and "'1,500' is not a number" in refused.text

@@ -90,6 +90,12 @@ def test_a_campaign_runs_every_stage_and_hits_the_target(service, request):
     coded = {c["term"]: c["estimate"] for c in
              outputs["box_behnken"]["analysis"]["coefficients"]["coded"]}
     assert coded["A:B"] == pytest.approx(30 * half["A"] / 2e11 * half["B"] / 2e10, rel=1e-6)
+    # the design's own analysis reads its coded values against the region it ran on, so its
+    # actual A·B coefficient is the stand-in's 30/(2e11 · 2e10)
+    [bbd] = campaign["designs"]["box-behnken"]
+    own = httpx.post(f"{service}/api/v1/designs/{bbd}/analysis", params={"response": "Fb_N"})
+    actual = {c["term"]: c["estimate"] for c in own.json()["coefficients"]["actual"]}
+    assert actual["A:B"] == pytest.approx(30 / (2e11 * 2e10), rel=1e-6)
     assert outputs["optimum"]["predicted"] == pytest.approx(470.0, rel=1e-3)
     verification = outputs["verification"]
     assert verification["calibration_packings"]["n"] == 2
