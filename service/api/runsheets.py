@@ -204,6 +204,11 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
         if run["id"] in seen:
             problems.append(Problem(i, key, f"run {run['id']} appears twice"))
         seen.add(run["id"])
+        for column in ("run_order", "std_order", "seed"):
+            value = _number(row[column], i, column, problems) if column in row else None
+            if value is not None and value != run[column]:
+                problems.append(Problem(i, column, f"run {run['id']}: {row[column]!r} differs "
+                                                   f"from the run's {run[column]!r}"))
         for column, name in actual_columns.items():
             if column in row:
                 value = _number(row[column], i, column, problems)

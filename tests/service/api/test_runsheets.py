@@ -115,6 +115,7 @@ def test_a_sheet_with_a_changed_factor_an_unknown_column_or_a_stranger_is_refuse
     text = fill_csv(sheet(server, design).text, lambda run_id: 650.0)
     rows = list(csv.reader(io.StringIO(text)))
     rows[3][5] = "1e11"  # A [N/m^3] of the third run
+    rows[2][3] = str(int(rows[2][3]) + 1)  # the seed of the second
     rows[0].append("notes")
     for row in rows[1:]:
         row.append("ok")
@@ -123,6 +124,7 @@ def test_a_sheet_with_a_changed_factor_an_unknown_column_or_a_stranger_is_refuse
     assert refused.status_code == 422, refused.text
     problems = {(e["run"], e["field"]): e["message"] for e in refused.json()["errors"]}
     assert "differs from the run's" in problems[(3, "A [N/m^3]")]
+    assert "differs from the run's" in problems[(2, "seed")]
     assert "declare it as a response" in problems[(None, "notes")]
     assert set(stored(server, design).values()) == {None}
     declared = httpx.post(f"{server}{API}/designs/{design['id']}/results", content=bad,
