@@ -30,7 +30,7 @@ from pathlib import Path
 import httpx
 import yaml
 
-from service.cli.client import API, ClientError, ServiceUnreachable, request_json
+from service.cli.client import API, ClientError, patiently, request_json
 from service.cli.options import add_client_options, client_command
 from storage.models import FINISHED_STATES
 
@@ -73,33 +73,20 @@ def study_id_for(client: httpx.Client, study: dict) -> int:
             raise ClientError(f"study {study['name']!r} exists but cannot be found")
 
 
-RECONNECT_S = 600.0
-
-
 def follow_campaign(client: httpx.Client, campaign_id: int, interval_s: float = 2.0,
-                    file=None, reconnect_s: float = RECONNECT_S) -> dict:
-    """Poll a campaign until it ends, with a tqdm bar of runs finished and the stage.
-
-    A service that stops answering (restarted, or its database busy) is polled again for
-    up to ``reconnect_s``: the campaign lives in the database and goes on when it is back.
-    """
+                    file=None) -> dict:
+    """Poll a campaign until it ends, with a tqdm bar of runs finished and the stage,
+    through a service restart (:func:`service.cli.client.patiently`)."""
     from tqdm import tqdm
 
     bar = tqdm(total=1, desc=f"campaign {campaign_id}", unit="run", file=file or sys.stderr,
                bar_format="{desc}: {n}/{total} runs [{elapsed}{postfix}]")
-    lost_since = None
     try:
         while True:
-            try:
-                campaign = request_json(client, "GET", f"{API}/campaigns/{campaign_id}")
-            except ServiceUnreachable:
-                lost_since = lost_since or time.monotonic()
-                if time.monotonic() - lost_since > reconnect_s:
-                    raise
-                bar.set_postfix({"service": "not answering, retrying"})
-                time.sleep(interval_s)
-                continue
-            lost_since = None
+            campaign = patiently(
+                lambda: request_json(client, "GET", f"{API}/campaigns/{campaign_id}"),
+                interval_s, on_wait=lambda: bar.set_postfix(
+                    {"service": "not answering, retrying"}))
             bar.total = max(1, campaign["runs"]["total"])
             bar.n = campaign["runs"]["finished"]
             expected = campaign["expected_wall_s"]

@@ -97,6 +97,28 @@ def design_events(client: httpx.Client, design_id: int, interval_s: float = 0.5
             yield json.loads("\n".join(data))
 
 
+RECONNECT_S = 600.0
+
+
+def patiently(fetch: Callable[[], dict], interval_s: float = 2.0,
+              reconnect_s: float = RECONNECT_S, sleep: Callable[[float], None] = time.sleep,
+              on_wait: Callable[[], None] | None = None) -> dict:
+    """``fetch()``, tried again every ``interval_s`` while the service does not answer
+    (restarting, or its database busy) for up to ``reconnect_s``: designs and campaigns
+    live in the database and go on when the service is back."""
+    lost_since = None
+    while True:
+        try:
+            return fetch()
+        except ServiceUnreachable:
+            lost_since = lost_since or time.monotonic()
+            if time.monotonic() - lost_since > reconnect_s:
+                raise
+            if on_wait:
+                on_wait()
+            sleep(interval_s)
+
+
 def is_finished(design: dict) -> bool:
     """Whether every run of the design has finished (succeeded, failed or cancelled)."""
     return design["finished_fraction"] >= 1.0
@@ -114,7 +136,8 @@ def watch_design(client: httpx.Client, design_id: int, on_status: Callable[[dict
 
     The event stream is followed first; if it drops, or ends before the design
     has finished, the design status endpoint is polled every ``interval_s``
-    instead.  Returns the last status (the finished design).
+    instead, through a service restart (:func:`patiently`).  Returns the last status
+    (the finished design).
     """
     status = get_design(client, design_id)
     on_status(status)
@@ -125,11 +148,11 @@ def watch_design(client: httpx.Client, design_id: int, on_status: Callable[[dict
             on_status(status)
             if is_finished(status):
                 return status
-    except (httpx.TransportError, json.JSONDecodeError):
+    except (httpx.TransportError, json.JSONDecodeError, ServiceUnreachable):
         pass
     while True:
         sleep(interval_s)
-        status = get_design(client, design_id)
+        status = patiently(lambda: get_design(client, design_id), interval_s, sleep=sleep)
         on_status(status)
         if is_finished(status):
             return status

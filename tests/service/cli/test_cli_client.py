@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 
 import httpx
 import pytest
@@ -172,3 +173,25 @@ def test_the_progress_bar_of_an_external_design_says_it_awaits_uploads():
     bar.close()
     assert "awaiting uploaded results=5" in out.getvalue()
     assert "running=" not in out.getvalue()
+
+
+def test_patiently_retries_a_service_that_does_not_answer_then_gives_up():
+    from service.cli.client import ServiceUnreachable, patiently
+
+    answers = [ServiceUnreachable("down"), ServiceUnreachable("503"), {"state": "running"}]
+    waits = []
+
+    def fetch():
+        answer = answers.pop(0)
+        if isinstance(answer, Exception):
+            raise answer
+        return answer
+
+    assert patiently(fetch, 0.0, sleep=waits.append) == {"state": "running"}
+    assert waits == [0.0, 0.0]
+
+    def never():
+        raise ServiceUnreachable("down")
+
+    with pytest.raises(ServiceUnreachable):
+        patiently(never, 0.0, reconnect_s=0.05, sleep=lambda s: time.sleep(0.01))
