@@ -42,8 +42,8 @@ from service.api.problems import (
 from service.api.runsheets import (
     RESULTS_BODY,
     XLSX_MEDIA_TYPE,
-    expected_responses,
     read_upload,
+    response_names,
     sheet_results,
     sheet_rows,
     xlsx_bytes,
@@ -60,7 +60,13 @@ from service.api.schemas import (
     ValidationIn,
 )
 from service.reports.render import campaign_report, csv_table, html_report
-from service.workflows.calibration import Calibration, campaign_settings, campaign_status
+from service.workflows.calibration import (
+    Calibration,
+    campaign_settings,
+    campaign_status,
+    first_stage,
+    simulated_externally,
+)
 from service.workflows.design_factory import study_factor
 from service.workflows.discrepancy import Discrepancy, discrepancy_settings
 from service.workflows.driver import WorkflowDriver
@@ -100,13 +106,24 @@ def design_levels(design: dict, study: dict) -> list[Factor]:
     return [by_name[f] for f in design["factors"]]
 
 
-def refuse_external_campaign(study: dict) -> None:
-    """Campaigns run their stages on dem_core; on an external study they are refused."""
-    if study.get("simulator") == "external":
-        raise DataError([Problem(None, "simulator", f"study {study['id']} is external: "
-                                 "campaigns run on dem_core studies only (external "
-                                 "campaigns are not built yet); create its designs one by "
-                                 "one and upload their run sheets")])
+def refuse_external_discrepancy(study: dict) -> None:
+    """A discrepancy analysis simulates its candidate effects with dem_core, so an
+    external study's is refused."""
+    if simulated_externally(study):
+        raise DataError([Problem(None, "simulator", f"study {study['id']} is external: a "
+                                 "discrepancy analysis simulates its candidate effects "
+                                 "with dem_core, which an external study's model is not")])
+
+
+def with_sheet_urls(status: dict, api: str) -> dict:
+    """A campaign's status with, for each design awaiting results, where its run sheet is
+    downloaded (CSV and .xlsx) and where the filled sheet is uploaded."""
+    for waiting in status["awaiting_results"]:
+        design = f"{api}/designs/{waiting['design_id']}"
+        waiting |= {"sheet_url": f"{design}/runs?format=csv",
+                    "sheet_xlsx_url": f"{design}/runs?format=xlsx",
+                    "upload_url": f"{design}/results"}
+    return status
 
 
 def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
@@ -196,6 +213,21 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                        f"now ({unavailable_reason(error)}); nothing was written, retry later",
                        headers={"Retry-After": str(RETRY_AFTER_S)})
 
+    def refuse_analysed_campaign_stage(run: dict) -> None:
+        """A campaign analyses a stage as soon as its last result arrives and builds the
+        next stage on it, so a result of a complete campaign design is not changed."""
+        design = studies.get_design(database, run["design_id"])
+        if design["parameters"].get("campaign") and design["finished_fraction"] == 1.0:
+            raise HTTPException(409, f"run {run['id']} belongs to design {design['id']} of "
+                                     "a campaign, whose stage was analysed once its last "
+                                     "result arrived and the next stage built on it; a "
+                                     "correction would not reach them. Correct results "
+                                     "before a stage's last one is uploaded, or start a "
+                                     "new campaign")
+
+    def campaign_view(campaign: dict) -> dict:
+        return with_sheet_urls(campaign_status(database, campaign), api)
+
     def found(item, what: str, ident: int):
         if item is None:
             raise HTTPException(404, f"{what} {ident} does not exist")
@@ -276,11 +308,6 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                                  for r in runs) / max(1, len(runs))
         return design
 
-    def _response_names(design: dict, study: dict, declared: str | None) -> list[str]:
-        names = expected_responses(design, study)
-        extra = [n.strip() for n in (declared or "").split(",") if n.strip()]
-        return [*names, *[n for n in extra if n not in names]]
-
     @app.get(f"{api}/designs/{{design_id}}/runs", dependencies=guard)
     def design_runs(design_id: Id, format: str = Query("json", pattern="^(json|csv|xlsx)$"),
                     responses: str | None = Query(None, max_length=2000)):
@@ -291,7 +318,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         if format == "json":
             return {"items": runs}
         study = studies.get_study(database, design["study_id"])
-        rows = sheet_rows(design, study, runs, _response_names(design, study, responses))
+        rows = sheet_rows(design, study, runs, response_names(design, study, responses))
         name = f"design-{design_id}-runs"
         if format == "csv":
             return csv_download(rows, f"{name}.csv")
@@ -321,7 +348,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     @app.put(f"{api}/runs/{{run_id}}/result", dependencies=guard)
     def replace_result(run_id: Id, body: ResultCorrectionIn):
         """Replace an external run's result; the old version is kept in its history."""
-        found(studies.get_run(database, run_id), "run", run_id)
+        refuse_analysed_campaign_stage(found(studies.get_run(database, run_id), "run", run_id))
         try:
             corrections.replace_result(database, run_id, body.responses, body.curve,
                                        body.engine_version,
@@ -336,7 +363,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                         reason: str | None = Query(None, max_length=2000)):
         """Withdraw an external run's result (kept in its history); the run is queued for
         a new one."""
-        found(studies.get_run(database, run_id), "run", run_id)
+        refuse_analysed_campaign_stage(found(studies.get_run(database, run_id), "run", run_id))
         try:
             corrections.withdraw_result(database, run_id,
                                         corrections.Change(changed_by, reason))
@@ -363,7 +390,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
             except Exception as err:  # the multipart parser's errors have no common base
                 raise DataError([Problem(None, "file", f"the multipart body cannot be "
                                                        f"read: {err}")]) from err
-            files = [v for v in form.values() if hasattr(v, "read")]
+            files = [v for _, v in form.multi_items() if hasattr(v, "read")]
             if len(files) != 1:
                 raise DataError([Problem(None, "file", f"a multipart upload holds one file "
                                                        f"part, not {len(files)}")])
@@ -377,7 +404,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         study = studies.get_study(database, design["study_id"])
         runs = studies.design_runs(database, design_id)
         sheet = sheet_results(read_upload(body), design, study, runs,
-                              _response_names(design, study, declared))
+                              response_names(design, study, declared))
         stored = {r["id"]: r for r in runs}
         new = [(i, values, None) for i, values in sheet.results
                if stored[i]["state"] != "succeeded"]
@@ -452,9 +479,11 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         design = found(studies.get_design(database, design_id), "design", design_id)
         names = [g.response for g in body.goals]
         runs = [r for r in studies.design_runs(database, design_id) if r["responses"]]
-        if not runs or any(n not in r["responses"] for r in runs for n in names):
-            raise HTTPException(409, f"design {design_id} has no results for every run and "
-                                     f"every response of {names} yet")
+        missing = [n for n in names if any(n not in r["responses"] for r in runs)]
+        if not runs or missing:
+            raise HTTPException(409, f"design {design_id} has no results yet" if not runs
+                                else f"design {design_id}: some runs with results lack "
+                                     f"{', '.join(missing)}")
         kind = DESIGN_ANALYSIS[design["kind"]]
         if kind == "steepest-ascent":
             raise DataError([Problem(None, None, "a steepest-ascent path has no surface to "
@@ -473,14 +502,19 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
 
     @app.get(f"{api}/analyses/{{analysis_id}}", dependencies=guard)
     def get_analysis(analysis_id: Id):
-        """A stored analysis with the inputs and result versions it used."""
-        return found(studies.get_analysis(database, analysis_id), "analysis", analysis_id)
+        """A stored analysis with the inputs and result versions it used; ``changed_runs``
+        lists the runs whose result has been replaced or withdrawn since (then ``stale``)."""
+        analysis = found(studies.get_analysis(database, analysis_id), "analysis", analysis_id)
+        current = {str(r["id"]): r["result_version"]
+                   for r in studies.design_runs(database, analysis["design_id"])}
+        used = analysis["inputs"].get("result_versions") or {}
+        changed = sorted(int(i) for i, version in used.items() if current.get(i) != version)
+        return {**analysis, "stale": bool(changed), "changed_runs": changed}
 
     @app.post(f"{api}/studies/{{study_id}}/campaigns", status_code=201, dependencies=guard)
     def create_campaign(study_id: Id, body: CampaignIn):
         """Start a calibration campaign; the service advances it stage by stage."""
         study = found(studies.get_study(database, study_id), "study", study_id)
-        refuse_external_campaign(study)
         if body.validation is None:
             try:
                 body.validation = [ValidationIn.model_validate(v) for v in
@@ -489,15 +523,16 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                 raise HTTPException(422, f"study {study_id} measured.validation: "
                                          f"{err.errors()[0]['msg']}") from None
         settings = campaign_settings(body.model_dump(), study)
-        campaign_id = campaigns.create_campaign(database, study_id, settings, "timing")
-        return campaign_status(database, campaigns.get_campaign(database, campaign_id))
+        campaign_id = campaigns.create_campaign(database, study_id, settings,
+                                                first_stage(study))
+        return campaign_view(campaigns.get_campaign(database, campaign_id))
 
     @app.post(f"{api}/studies/{{study_id}}/discrepancies", status_code=201,
               dependencies=guard)
     def create_discrepancy(study_id: Id, body: DiscrepancyIn):
         """Start a discrepancy analysis of a calibrated model against more measurements."""
         study = found(studies.get_study(database, study_id), "study", study_id)
-        refuse_external_campaign(study)
+        refuse_external_discrepancy(study)
         parameters = dict(body.model.parameters)
         if body.model.campaign_id is not None:
             source = found(campaigns.get_campaign(database, body.model.campaign_id),
@@ -510,18 +545,18 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
             parameters = {**optimum["parameters"], **parameters}
         settings = discrepancy_settings(body.model_dump(), study, parameters)
         campaign_id = campaigns.create_campaign(database, study_id, settings, "signatures")
-        return campaign_status(database, campaigns.get_campaign(database, campaign_id))
+        return campaign_view(campaigns.get_campaign(database, campaign_id))
 
     @app.get(f"{api}/campaigns", dependencies=guard)
     def list_campaigns(study_id: int | None = Query(None, ge=1, le=2**63 - 1)):
-        return {"items": [campaign_status(database, c)
+        return {"items": [campaign_view(c)
                           for c in campaigns.list_campaigns(database, study_id)]}
 
     @app.get(f"{api}/campaigns/{{campaign_id}}", dependencies=guard)
     def get_campaign(campaign_id: Id):
         campaign = found(campaigns.get_campaign(database, campaign_id), "campaign",
                          campaign_id)
-        return campaign_status(database, campaign)
+        return campaign_view(campaign)
 
     @app.post(f"{api}/campaigns/{{campaign_id}}/cancel", dependencies=guard)
     def cancel_campaign(campaign_id: Id):
@@ -535,7 +570,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                         queue.cancel_design(design_id)
                 break
             campaign = campaigns.get_campaign(database, campaign_id)
-        return campaign_status(database, campaigns.get_campaign(database, campaign_id))
+        return campaign_view(campaigns.get_campaign(database, campaign_id))
 
     @app.get(f"{api}/campaigns/{{campaign_id}}/report", dependencies=guard)
     def report(campaign_id: Id, format: str = Query("json", pattern="^(json|html|csv)$"),

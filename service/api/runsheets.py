@@ -53,6 +53,23 @@ def expected_responses(design: dict, study: dict) -> list[str]:
             if isinstance(v, int | float) and not isinstance(v, bool)]
 
 
+def response_names(design: dict, study: dict, declared: str | None) -> list[str]:
+    """The sheet's response columns: the expected ones and those ``declared`` (a comma
+    list). A name that is already a column of the sheet (an id, a factor's actual or coded
+    values) is refused naming ``responses``."""
+    names = expected_responses(design, study)
+    extra = [n.strip() for n in (declared or "").split(",") if n.strip()]
+    names += [n for n in extra if n not in names]
+    units = {f["name"]: f.get("unit") for f in study["factors"]}
+    taken = {*ID_COLUMNS, *units, *(actual_header(n, u) for n, u in units.items()),
+             *(coded_header(n) for n in design["factors"])}
+    clashes = [n for n in names if n in taken]
+    if clashes:
+        raise DataError([Problem(None, "responses", f"{', '.join(clashes)}: already a column "
+                                                    "of the run sheet, not a response")])
+    return names
+
+
 def actual_header(name: str, unit: str | None) -> str:
     """The header of a factor's actual values: its name and, when it has one, its unit."""
     return f"{name} [{unit}]" if unit else name
@@ -166,6 +183,27 @@ def _number(cell, row: int, column: str, problems: list[Problem]) -> float | Non
     return value
 
 
+def _checked_columns(actual_columns: dict[str, str], coded_columns: dict[str, str]) -> dict:
+    """Each column checked against the stored run: how to read the run's value, and
+    whether a sheet's value agrees with it (actual values to a relative tolerance, coded
+    ones to an absolute one, orders and seeds exactly)."""
+    def exact(a: float, b: float) -> bool:
+        return a == b
+
+    def relative(a: float, b: float) -> bool:
+        return math.isclose(a, b, rel_tol=ACTUAL_REL_TOLERANCE)
+
+    def absolute(a: float, b: float) -> bool:
+        return abs(a - b) <= CODED_ABS_TOLERANCE
+
+    checked = {c: (lambda run, c=c: run[c], exact) for c in ("run_order", "std_order", "seed")}
+    checked |= {c: (lambda run, n=n: run["actual"][n], relative)
+                for c, n in actual_columns.items()}
+    checked |= {c: (lambda run, n=n: run["coded"][n], absolute)
+                for c, n in coded_columns.items()}
+    return checked
+
+
 def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict],
                   responses: list[str]) -> SheetResults:
     """Check an uploaded sheet against the design's runs; raises DataError naming each bad
@@ -192,6 +230,7 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
     if key is None or not filled_columns:
         raise DataError(problems)
     by_key = {r["id" if key == "run_id" else "run_order"]: r for r in runs}
+    checked = _checked_columns(actual_columns, coded_columns)
     results, empty, seen = [], [], set()
     for i, row in enumerate(raw.to_dict("records"), start=1):
         ident = _number(row[key], i, key, problems)
@@ -204,26 +243,13 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
         if run["id"] in seen:
             problems.append(Problem(i, key, f"run {run['id']} appears twice"))
         seen.add(run["id"])
-        for column in ("run_order", "std_order", "seed"):
-            value = _number(row[column], i, column, problems) if column in row else None
-            if value is not None and value != run[column]:
-                problems.append(Problem(i, column, f"run {run['id']}: {row[column]!r} differs "
-                                                   f"from the run's {run[column]!r}"))
-        for column, name in actual_columns.items():
+        for column, (stored_of, agrees) in checked.items():
             if column in row:
                 value = _number(row[column], i, column, problems)
-                stored = run["actual"][name]
-                if value is not None and not math.isclose(value, stored,
-                                                           rel_tol=ACTUAL_REL_TOLERANCE):
+                stored = stored_of(run)
+                if value is not None and not agrees(value, stored):
                     problems.append(Problem(i, column, f"run {run['id']}: {value!r} differs "
                                                        f"from the run's {stored!r}"))
-        for column, name in coded_columns.items():
-            if column in row:
-                value = _number(row[column], i, column, problems)
-                stored = run["coded"][name]
-                if value is not None and abs(value - stored) > CODED_ABS_TOLERANCE:
-                    problems.append(Problem(i, column, f"run {run['id']}: coded {value!r} "
-                                                       f"differs from the run's {stored!r}"))
         values = {c: _number(row[c], i, c, problems) for c in filled_columns}
         given = {c: v for c, v in values.items() if v is not None}
         if not given:

@@ -12,6 +12,7 @@ from pydantic import Strict as StrictType
 from dem_core.simulate import FIDELITIES
 from doe.analysis import DESIGN_KINDS, MODELS
 from service.workflows.calibration import DEFAULT_TOLERANCE_PERCENT
+from storage.models import SIMULATORS
 
 
 class Strict(BaseModel):
@@ -68,7 +69,7 @@ class StudyIn(Strict):
     ``external``: the user's own DEM code, through run sheets), and what was measured."""
 
     name: str = Field(min_length=1, max_length=200)
-    simulator: Literal["dem_core", "external"] = "dem_core"
+    simulator: Literal[SIMULATORS] = "dem_core"  # type: ignore[valid-type]
     factors: list[FactorIn] = Field(min_length=1, max_length=30)
     material: dict[str, Any] = Field(default_factory=dict)
     specimen: dict[str, Any] = Field(default_factory=dict)

@@ -81,6 +81,7 @@ def follow_campaign(client: httpx.Client, campaign_id: int, interval_s: float = 
 
     bar = tqdm(total=1, desc=f"campaign {campaign_id}", unit="run", file=file or sys.stderr,
                bar_format="{desc}: {n}/{total} runs [{elapsed}{postfix}]")
+    told: tuple = ()
     try:
         while True:
             campaign = patiently(
@@ -96,9 +97,29 @@ def follow_campaign(client: httpx.Client, campaign_id: int, interval_s: float = 
             bar.set_postfix(postfix)
             if campaign["state"] in FINISHED_STATES:
                 return campaign
+            awaited = tuple(w["design_id"] for w in campaign.get("awaiting_results", []))
+            if awaited and awaited != told:
+                bar.write(awaiting_message(campaign, str(client.base_url).rstrip("/")),
+                          file=file or sys.stderr)
+                told = awaited
             time.sleep(interval_s)
     finally:
         bar.close()
+
+
+def awaiting_message(campaign: dict, base_url: str) -> str:
+    """What an external campaign waits for: each design's sheet to download, the responses
+    to fill in and where to upload it."""
+    lines = [f"campaign {campaign['id']}, stage {campaign['stage']}: awaiting your results"]
+    for waiting in campaign["awaiting_results"]:
+        what = waiting["role"] + (f" {waiting['name']}" if waiting.get("name") else "")
+        lines.append(f"  design {waiting['design_id']} ({what}, {waiting['runs_waiting']} "
+                     f"runs): fill {', '.join(waiting['responses'])} in "
+                     f"{base_url}{waiting['sheet_url']} and upload it to "
+                     f"{base_url}{waiting['upload_url']}")
+        for section, values in waiting["overrides"].items():
+            lines.append(f"    run it with the {section}: {values}")
+    return "\n".join(lines)
 
 
 def fetch_report(client: httpx.Client, campaign_id: int) -> dict:

@@ -95,11 +95,29 @@ def new_specimen_seeds(settings: dict, count: int) -> list[int]:
     return [int(s) for s in child.generate_state(count)] if count else []
 
 
+def simulated_externally(study: dict) -> bool:
+    """Whether the study's runs are the user's to simulate (run sheets and uploads)."""
+    return study.get("simulator") == "external"
+
+
+def first_stage(study: dict) -> str:
+    """Where a campaign on ``study`` starts: the timing run, or, when the user simulates
+    (whose wall time the service cannot measure), the screening."""
+    return "screening" if simulated_externally(study) else STAGES[0]
+
+
 def campaign_settings(body: dict, study: dict) -> dict:
     """Validated, complete settings of a new campaign on ``study`` (JSON-ready).
 
     Raises CampaignError naming the field when the study cannot support them.
     """
+    if simulated_externally(study):
+        named = [f"{key}.fidelity" for key in STAGE_KEYS.values()
+                 if (body.get(key) or {}).get("fidelity")]
+        if named:
+            raise CampaignError(f"{', '.join(named)}: study {study['id']} is simulated "
+                                f"externally, at the resolution of the user's own model; "
+                                f"the stages' resolutions are dem_core's")
     names = [f["name"] for f in study["factors"]]
     factors = body.get("factors") or names
     unknown = [n for n in [*factors, *body["ascent"]["hold"]] if n not in names]
@@ -167,9 +185,10 @@ def _design(kind: str, stage: str, chosen: list[Factor], coded, held: dict, stud
     extra = {"study_overrides": overrides} if overrides else {}
     levels = [{"name": f.name, "low": f.low, "high": f.high, "scale": f.scale} for f in chosen]
     return DesignSpec(kind, [f.name for f in chosen], np.asarray(coded, float).tolist(), runs,
-                      {"levels": levels, **parameters, **extra, "held": held,
-                       "specimen_seeds": seeds, "fidelity": fidelity, "campaign": True},
-                      max_attempts=settings["max_attempts"])
+                      {"levels": levels, "responses": [settings["response"]], **parameters,
+                       **extra, "held": held, "specimen_seeds": seeds, "fidelity": fidelity,
+                       "campaign": True},
+                      external=simulated_externally(study), max_attempts=settings["max_attempts"])
 
 
 def reported_failure(run: dict) -> bool | None:
@@ -700,6 +719,7 @@ def _verification_designs(study: dict, settings: dict, levels: list[Factor], opt
     for test in settings["validation"]:
         designs.append(_design("user", "verification", levels, coded, held, study, settings,
                                {"role": "validation", "name": test["name"],
+                                "responses": [test["response"]],
                                 "study_overrides": {"rig": test["rig"]}},
                                seeds=calibration))
     return designs
@@ -927,5 +947,27 @@ def campaign_status(db: Database, campaign: dict) -> dict:
     total = sum(counts.values())
     done = sum(counts.get(s, 0) for s in FINISHED_STATES)
     elapsed = (campaign["finished_unix_s"] or time.time()) - campaign["created_unix_s"]
-    return {**campaign, "runs": {"total": total, "finished": done, "counts": dict(counts)},
+    awaiting = awaiting_results(db, campaign)
+    return {**campaign, "state": "awaiting_results" if awaiting else campaign["state"],
+            "awaiting_results": awaiting,
+            "runs": {"total": total, "finished": done, "counts": dict(counts)},
             "elapsed_s": elapsed}
+
+
+def awaiting_results(db: Database, campaign: dict) -> list[dict]:
+    """The current stage's external designs whose runs still wait for the user's results:
+    each design's id, its role, the runs waiting and any rig or specimen it overrides."""
+    if campaign["state"] != "running":
+        return []
+    waiting = []
+    for design_id in campaign["designs"].get(campaign["stage"], []):
+        design = studies.get_design(db, design_id) or {}
+        if design.get("external") and design["finished_fraction"] < 1.0:
+            parameters = design["parameters"]
+            waiting.append({"design_id": design_id, "kind": design["kind"],
+                            "role": parameters.get("role") or campaign["stage"],
+                            "name": parameters.get("name"),
+                            "responses": parameters.get("responses", []),
+                            "runs_waiting": design["counts"].get("queued", 0),
+                            "overrides": parameters.get("study_overrides", {})})
+    return waiting

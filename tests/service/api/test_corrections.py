@@ -44,6 +44,8 @@ def test_a_replaced_result_keeps_its_old_version_and_analyses_record_versions(
     assert stored_before["inputs"]["result_versions"][str(run["id"])] == 1
     assert stored_after["inputs"]["result_versions"][str(run["id"])] == 2
     assert stored_after["anova"] == after["anova"] != stored_before["anova"]
+    assert stored_before["stale"] is True and stored_before["changed_runs"] == [run["id"]]
+    assert stored_after["stale"] is False and stored_after["changed_runs"] == []
 
 
 def test_a_withdrawn_result_queues_the_run_and_a_new_one_gets_the_next_version(

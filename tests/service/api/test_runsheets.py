@@ -169,9 +169,15 @@ def test_a_design_that_contradicts_its_study_simulator_is_refused(server, reques
     inherited = httpx.post(f"{server}{API}/studies/{external['id']}/designs",
                            json={"kind": "plackett-burman"}).json()
     assert inherited["external"] is True and inherited["counts"] == {"queued": 8}
-    campaign = httpx.post(f"{server}{API}/studies/{external['id']}/campaigns",
-                          json={"response": "Fb_N", "target": 600.0})
-    assert campaign.status_code == 422 and campaign.json()["errors"][0]["field"] == "simulator"
+    discrepancy = httpx.post(f"{server}{API}/studies/{external['id']}/discrepancies", json={
+        "model": {"parameters": {"A": 7e11}}, "measurements": [
+            {"name": "bending", "replicates": [{"peak_force_n": 600.0}]}]})
+    assert discrepancy.status_code == 422, discrepancy.text
+    assert discrepancy.json()["errors"][0]["field"] == "simulator"
+    resolution = httpx.post(f"{server}{API}/studies/{external['id']}/campaigns", json={
+        "response": "Fb_N", "target": 600.0, "screening": {"fidelity": "coarse"}})
+    assert resolution.status_code == 422, resolution.text
+    assert "screening.fidelity" in resolution.text
 
 
 def test_a_sheet_that_xlsx_cannot_hold_is_refused_naming_the_column(server, request):
@@ -189,3 +195,23 @@ def test_a_comma_in_a_tab_separated_sheet_is_not_read_as_a_decimal_point(server,
     refused = httpx.post(f"{server}{API}/designs/{design['id']}/results",
                          content=f"run_id\tFb_N\n{run_id}\t1,500\n")
     assert refused.status_code == 422 and "'1,500' is not a number" in refused.text
+
+
+def test_two_files_in_one_multipart_field_are_refused(server, request):
+    design = external_design(server, request)
+    body = sheet(server, design).content
+    refused = httpx.post(f"{server}{API}/designs/{design['id']}/results",
+                         files=[("file", ("a.csv", body)), ("file", ("b.csv", body))])
+    assert refused.status_code == 422, refused.text
+    assert refused.json()["errors"][0]["field"] == "file"
+    assert "not 2" in refused.json()["detail"]
+
+
+@pytest.mark.parametrize("name", ["seed", "A [N/m^3]", "B (coded)"])
+def test_a_response_named_like_a_sheet_column_is_refused(server, request, name):
+    design = external_design(server, request)
+    refused = httpx.get(f"{server}{API}/designs/{design['id']}/runs",
+                        params={"format": "csv", "responses": name})
+    assert refused.status_code == 422, refused.text
+    assert refused.json()["errors"][0]["field"] == "responses"
+    assert name in refused.json()["detail"]
