@@ -14,7 +14,14 @@ from dataclasses import dataclass
 from sqlalchemy import func, select
 
 from storage.database import Database
-from storage.models import ResultRevisionRow, ResultRow, RunRow
+from storage.models import (
+    FINISHED_STATES,
+    CampaignRow,
+    DesignRow,
+    ResultRevisionRow,
+    ResultRow,
+    RunRow,
+)
 
 
 @dataclass(frozen=True)
@@ -26,7 +33,8 @@ class Change:
 
 
 class CorrectionRefused(Exception):
-    """The run holds no external result that could be changed (the reason says why)."""
+    """The run holds no external result that could be changed, or a campaign has already
+    built on it (the reason says why)."""
 
 
 def next_result_version(session, run_id: int) -> int:
@@ -48,7 +56,40 @@ def _current(session, run_id: int) -> tuple[RunRow, ResultRow]:
                              ).scalar_one_or_none()
     if run.state != "succeeded" or result is None:
         raise CorrectionRefused(f"run {run_id} is {run.state} and holds no result to change")
+    _refuse_closed_stage(session, run)
     return run, result
+
+
+def _refuse_closed_stage(session, run: RunRow) -> None:
+    """A campaign analyses a stage once its last result is in and builds the next stage on
+    it, so a result of a campaign design changes only while its stage still waits for
+    some result. The stage's open runs are locked for the transaction: an upload that
+    would close the stage meanwhile waits for the correction (PostgreSQL; SQLite has one
+    writer at a time)."""
+    design = session.get(DesignRow, run.design_id)
+    if not (design.parameters or {}).get("campaign"):
+        return
+    campaign = next((c for c in session.execute(
+        select(CampaignRow).where(CampaignRow.study_id == design.study_id)).scalars()
+        if any(design.id in ids for ids in c.designs.values())), None)
+    if campaign is None:
+        return
+    owner = f"run {run.id} belongs to design {design.id} of campaign {campaign.id}"
+    if campaign.state != "running":
+        raise CorrectionRefused(f"{owner}, which has {campaign.state}; start a new campaign "
+                                "to use a corrected result")
+    stage_designs = campaign.designs.get(campaign.stage, [])
+    if design.id not in stage_designs:
+        raise CorrectionRefused(f"{owner}, which analysed that stage and built its "
+                                f"{campaign.stage} stage on it; start a new campaign to use "
+                                "a corrected result")
+    still_open = session.execute(select(RunRow.id).where(
+        RunRow.design_id.in_(stage_designs), RunRow.state.not_in(FINISHED_STATES))
+        .with_for_update()).scalars().all()
+    if not still_open:
+        raise CorrectionRefused(f"{owner}, whose {campaign.stage} stage has every result "
+                                "and is analysed now; start a new campaign to use a "
+                                "corrected result")
 
 
 def _keep(session, result: ResultRow, change: str, by: Change, now: float) -> None:

@@ -213,18 +213,6 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                        f"now ({unavailable_reason(error)}); nothing was written, retry later",
                        headers={"Retry-After": str(RETRY_AFTER_S)})
 
-    def refuse_analysed_campaign_stage(run: dict) -> None:
-        """A campaign analyses a stage as soon as its last result arrives and builds the
-        next stage on it, so a result of a complete campaign design is not changed."""
-        design = studies.get_design(database, run["design_id"])
-        if design["parameters"].get("campaign") and design["finished_fraction"] == 1.0:
-            raise HTTPException(409, f"run {run['id']} belongs to design {design['id']} of "
-                                     "a campaign, whose stage was analysed once its last "
-                                     "result arrived and the next stage built on it; a "
-                                     "correction would not reach them. Correct results "
-                                     "before a stage's last one is uploaded, or start a "
-                                     "new campaign")
-
     def campaign_view(campaign: dict) -> dict:
         return with_sheet_urls(campaign_status(database, campaign), api)
 
@@ -348,7 +336,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     @app.put(f"{api}/runs/{{run_id}}/result", dependencies=guard)
     def replace_result(run_id: Id, body: ResultCorrectionIn):
         """Replace an external run's result; the old version is kept in its history."""
-        refuse_analysed_campaign_stage(found(studies.get_run(database, run_id), "run", run_id))
+        found(studies.get_run(database, run_id), "run", run_id)
         try:
             corrections.replace_result(database, run_id, body.responses, body.curve,
                                        body.engine_version,
@@ -363,7 +351,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                         reason: str | None = Query(None, max_length=2000)):
         """Withdraw an external run's result (kept in its history); the run is queued for
         a new one."""
-        refuse_analysed_campaign_stage(found(studies.get_run(database, run_id), "run", run_id))
+        found(studies.get_run(database, run_id), "run", run_id)
         try:
             corrections.withdraw_result(database, run_id,
                                         corrections.Change(changed_by, reason))
@@ -502,14 +490,21 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
 
     @app.get(f"{api}/analyses/{{analysis_id}}", dependencies=guard)
     def get_analysis(analysis_id: Id):
-        """A stored analysis with the inputs and result versions it used; ``changed_runs``
-        lists the runs whose result has been replaced or withdrawn since (then ``stale``)."""
+        """A stored analysis with the inputs and result versions it used; ``stale`` when a
+        result it used has been replaced or withdrawn since (``changed_runs``) or a run has
+        a result it did not have then (``added_runs``); null for an analysis stored before
+        analyses kept their result versions."""
         analysis = found(studies.get_analysis(database, analysis_id), "analysis", analysis_id)
+        used = analysis["inputs"].get("result_versions")
+        if used is None:  # stored before analyses kept their result versions
+            return {**analysis, "stale": None, "changed_runs": None, "added_runs": None}
         current = {str(r["id"]): r["result_version"]
                    for r in studies.design_runs(database, analysis["design_id"])}
-        used = analysis["inputs"].get("result_versions") or {}
         changed = sorted(int(i) for i, version in used.items() if current.get(i) != version)
-        return {**analysis, "stale": bool(changed), "changed_runs": changed}
+        added = sorted(int(i) for i, version in current.items()
+                       if version is not None and i not in used)
+        return {**analysis, "stale": bool(changed or added), "changed_runs": changed,
+                "added_runs": added}
 
     @app.post(f"{api}/studies/{{study_id}}/campaigns", status_code=201, dependencies=guard)
     def create_campaign(study_id: Id, body: CampaignIn):
@@ -578,6 +573,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         """The campaign report: JSON, self-contained HTML, or one of its tables as CSV."""
         found(campaigns.get_campaign(database, campaign_id), "campaign", campaign_id)
         content = campaign_report(database, campaign_id)
+        with_sheet_urls(content["campaign"], api)
         if format == "json":
             return content
         if format == "html":

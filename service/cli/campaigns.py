@@ -50,7 +50,8 @@ def load_campaign_file(path: str | Path) -> tuple[dict, dict]:
 
 
 def study_id_for(client: httpx.Client, study: dict) -> int:
-    """Create the study, or reuse the one of that name when its factors match."""
+    """Create the study, or reuse the one of that name when its factors and simulator
+    match."""
     try:
         return request_json(client, "POST", f"{API}/studies", json=study)["id"]
     except ClientError as err:
@@ -67,6 +68,11 @@ def study_id_for(client: httpx.Client, study: dict) -> int:
                 if not same:
                     raise ClientError(f"a study named {study['name']!r} exists with other "
                                       "factors; rename the study")
+                simulator = study.get("simulator", "dem_core")
+                if existing["simulator"] != simulator:
+                    raise ClientError(f"a study named {study['name']!r} exists, simulated "
+                                      f"by {existing['simulator']}, not {simulator}; rename "
+                                      "the study")
                 return existing["id"]
         offset += 500
         if offset >= page["total"]:
@@ -119,6 +125,9 @@ def awaiting_message(campaign: dict, base_url: str) -> str:
                      f"{base_url}{waiting['upload_url']}")
         for section, values in waiting["overrides"].items():
             lines.append(f"    run it with the {section}: {values}")
+    if any("failed" in w["responses"] for w in campaign["awaiting_results"]):
+        lines.append("  failed: 1 where the specimen broke, 0 where it reached its travel "
+                     "unbroken (its peak is then a lower bound, not a failure force)")
     return "\n".join(lines)
 
 
@@ -267,7 +276,8 @@ def print_summary(report: dict) -> None:
               f"{test['measured']:.4g}, relative error {test['relative_error_percent']:.2f} %")
     wall = outputs.get("wall_s")
     if wall:
-        print(f"  wall time: expected {wall['expected']:.0f} s, real {wall['real']:.0f} s")
+        expected = "" if wall["expected"] is None else f"expected {wall['expected']:.0f} s, "
+        print(f"  wall time: {expected}real {wall['real']:.0f} s")
 
 
 @client_command

@@ -185,17 +185,22 @@ def _design(kind: str, stage: str, chosen: list[Factor], coded, held: dict, stud
     extra = {"study_overrides": overrides} if overrides else {}
     levels = [{"name": f.name, "low": f.low, "high": f.high, "scale": f.scale} for f in chosen]
     return DesignSpec(kind, [f.name for f in chosen], np.asarray(coded, float).tolist(), runs,
-                      {"levels": levels, "responses": [settings["response"]], **parameters,
+                      {"levels": levels, "responses": [settings["response"], FAILED],
+                       **parameters,
                        **extra, "held": held, "specimen_seeds": seeds, "fidelity": fidelity,
                        "campaign": True},
                       external=simulated_externally(study), max_attempts=settings["max_attempts"])
 
 
+FAILED = "failed"
+
+
 def reported_failure(run: dict) -> bool | None:
-    """Whether the run's simulator reported its specimen failed (its ``failed`` response);
-    None when it reported nothing either way (an external simulator without one)."""
+    """Whether the run's simulator reported its specimen failed (its ``failed`` response,
+    which a campaign's run sheets ask for: 1 if it broke, 0 if it reached its travel
+    unbroken); None when it reported nothing either way."""
     responses = run.get("responses") or {}
-    return None if "failed" not in responses else float(responses["failed"]) != 0.0
+    return None if FAILED not in responses else float(responses[FAILED]) != 0.0
 
 
 def failed(run: dict) -> bool:
@@ -719,7 +724,7 @@ def _verification_designs(study: dict, settings: dict, levels: list[Factor], opt
     for test in settings["validation"]:
         designs.append(_design("user", "verification", levels, coded, held, study, settings,
                                {"role": "validation", "name": test["name"],
-                                "responses": [test["response"]],
+                                "responses": [test["response"], FAILED],
                                 "study_overrides": {"rig": test["rig"]}},
                                seeds=calibration))
     return designs
@@ -938,30 +943,33 @@ class Calibration:
 
 
 def campaign_status(db: Database, campaign: dict) -> dict:
-    """A campaign with its run counts (all designs together) and per-stage design ids."""
+    """A campaign with its run counts (all designs together), per-stage design ids, and
+    the designs awaiting the user's results (then its state reads ``awaiting_results``)."""
+    designs = {d: studies.get_design(db, d) or {"counts": {}}
+               for ids in campaign["designs"].values() for d in ids}
     counts: dict[str, int] = defaultdict(int)
-    for ids in campaign["designs"].values():
-        for design_id in ids:
-            for state, n in (studies.get_design(db, design_id) or {}).get("counts", {}).items():
-                counts[state] += n
+    for design in designs.values():
+        for state, n in design["counts"].items():
+            counts[state] += n
     total = sum(counts.values())
     done = sum(counts.get(s, 0) for s in FINISHED_STATES)
     elapsed = (campaign["finished_unix_s"] or time.time()) - campaign["created_unix_s"]
-    awaiting = awaiting_results(db, campaign)
+    awaiting = awaiting_results(campaign, designs)
     return {**campaign, "state": "awaiting_results" if awaiting else campaign["state"],
             "awaiting_results": awaiting,
             "runs": {"total": total, "finished": done, "counts": dict(counts)},
             "elapsed_s": elapsed}
 
 
-def awaiting_results(db: Database, campaign: dict) -> list[dict]:
+def awaiting_results(campaign: dict, designs: dict[int, dict]) -> list[dict]:
     """The current stage's external designs whose runs still wait for the user's results:
-    each design's id, its role, the runs waiting and any rig or specimen it overrides."""
+    each design's id, its role, the responses to fill in, the runs waiting and any rig or
+    specimen it overrides."""
     if campaign["state"] != "running":
         return []
     waiting = []
     for design_id in campaign["designs"].get(campaign["stage"], []):
-        design = studies.get_design(db, design_id) or {}
+        design = designs[design_id]
         if design.get("external") and design["finished_fraction"] < 1.0:
             parameters = design["parameters"]
             waiting.append({"design_id": design_id, "kind": design["kind"],

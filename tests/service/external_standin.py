@@ -4,7 +4,8 @@ through its run sheets and its upload endpoint.
 ``python -m tests.service.external_standin BASE_URL CAMPAIGN_ID [--stop-at STAGE]`` follows
 a campaign: whenever it awaits results, it downloads each waiting design's sheet, fills
 the responses from :func:`tests.service.standin.campaign_surface` evaluated at the sheet's
-actual factor values and seed, and uploads the file as a spreadsheet user would save it.
+actual factor values and seed (with the design's rig overrides: a validation test), and
+uploads the file as a spreadsheet user would save it.
 The format rotates with the stage, as different users' spreadsheets would: comma CSV,
 semicolon CSV with decimal commas, and .xlsx. It exits when the campaign ends (0 if it
 succeeded), or, with ``--stop-at``, as soon as that stage awaits results (uploading
@@ -54,42 +55,54 @@ def factor_name(header: str) -> str | None:
     return match["name"] if match else None
 
 
-def simulate_rows(header: list, rows: list[list], responses: list[str]) -> list[list]:
-    """The rows with each response filled in from the stand-in surface."""
+def simulate_rows(header: list, rows: list[list], responses: list[str], overrides: dict
+                  ) -> list[list]:
+    """The rows with each empty response filled in from the stand-in surface, run with
+    the design's overrides (a validation test's rig); the stand-in specimen always
+    breaks. Responses already stored stay as they are."""
     factors = {j: factor_name(str(h)) for j, h in enumerate(header) if factor_name(str(h))}
     seed_column = header.index("seed")
     filled = []
     for row in rows:
         actual = {name: float(row[j]) for j, name in factors.items()}
-        request = SimulationRequest(0, 1, {}, actual, int(row[seed_column]), {})
-        values = campaign_surface(request, lambda fraction: None).responses
-        filled.append([values[h] if h in responses else cell
+        request = SimulationRequest(0, 1, {}, actual, int(row[seed_column]), overrides)
+        values = {**campaign_surface(request, lambda fraction: None).responses, "failed": 1.0}
+        filled.append([values[h] if h in responses and cell in ("", None) else cell
                        for h, cell in zip(header, row, strict=True)])
     return filled
 
 
-def filled_csv(text: str, responses: list[str], semicolons: bool) -> bytes:
+def decimal_comma(cell) -> str:
+    """A cell as a European spreadsheet writes it: decimal numbers with a comma."""
+    text = repr(cell) if isinstance(cell, float) else str(cell)
+    try:
+        float(text)
+    except ValueError:
+        return text
+    return text.replace(".", ",")
+
+
+def filled_csv(text: str, responses: list[str], overrides: dict, semicolons: bool) -> bytes:
     """The downloaded CSV with its responses filled; with ``semicolons`` written as a
-    European spreadsheet saves it (semicolons, decimal commas)."""
+    European spreadsheet saves it (semicolons, every decimal number with a comma)."""
     header, *rows = list(csv.reader(io.StringIO(text)))
-    rows = simulate_rows(header, rows, responses)
+    rows = simulate_rows(header, rows, responses, overrides)
     out = io.StringIO()
     if semicolons:
         writer = csv.writer(out, delimiter=";")
         writer.writerow(header)
-        writer.writerows([[repr(c).replace(".", ",") if isinstance(c, float)
-                           else c for c in row] for row in rows])
+        writer.writerows([[decimal_comma(c) for c in row] for row in rows])
     else:
         csv.writer(out).writerows([header, *rows])
     return out.getvalue().encode()
 
 
-def filled_xlsx(content: bytes, responses: list[str]) -> bytes:
+def filled_xlsx(content: bytes, responses: list[str], overrides: dict) -> bytes:
     """The downloaded workbook with its responses filled in."""
     book = openpyxl.load_workbook(io.BytesIO(content))
     sheet = book.active
     header, *rows = [list(r) for r in sheet.iter_rows(values_only=True)]
-    for i, row in enumerate(simulate_rows(header, rows, responses), start=2):
+    for i, row in enumerate(simulate_rows(header, rows, responses, overrides), start=2):
         for j, value in enumerate(row, start=1):
             sheet.cell(i, j, value)
     out = io.BytesIO()
@@ -102,10 +115,11 @@ def fill_and_upload(base: str, waiting: dict, stage: str) -> None:
     form = FORMATS[stage]
     if form == "xlsx":
         sheet = patient("GET", base + waiting["sheet_xlsx_url"]).content
-        body = filled_xlsx(sheet, waiting["responses"])
+        body = filled_xlsx(sheet, waiting["responses"], waiting["overrides"])
     else:
         sheet = patient("GET", base + waiting["sheet_url"]).text
-        body = filled_csv(sheet, waiting["responses"], semicolons=form == "semicolon")
+        body = filled_csv(sheet, waiting["responses"], waiting["overrides"],
+                          semicolons=form == "semicolon")
     patient("POST", base + waiting["upload_url"], content=body)
 
 

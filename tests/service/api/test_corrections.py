@@ -58,9 +58,15 @@ def test_a_withdrawn_result_queues_the_run_and_a_new_one_gets_the_next_version(
     assert withdrawn.json()["state"] == "queued" and withdrawn.json()["result"] is None
     assert httpx.get(f"{server}{API}/designs/{design['id']}").json()["counts"] == \
         {"succeeded": 14, "queued": 1}
+    partial = httpx.post(f"{server}{API}/designs/{design['id']}/analysis",
+                         params={"response": "Fb_N"}).json()
     again = httpx.post(f"{server}{API}/runs/{run['id']}/result",
                        json={"responses": {"Fb_N": 555.0}})
     assert again.status_code == 200 and again.json()["result"]["version"] == 2
+    # the analysis of the 14 runs then is stale: a run has a result it did not use
+    stored = httpx.get(f"{server}{API}/analyses/{partial['id']}").json()
+    assert (stored["stale"], stored["added_runs"], stored["changed_runs"]) == (
+        True, [run["id"]], [])
     history = httpx.get(f"{server}{API}/runs/{run['id']}/result/history").json()["items"]
     assert [(h["version"], h["change"], h["reason"]) for h in history] == \
         [(1, "withdrawn", "bad specimen")]

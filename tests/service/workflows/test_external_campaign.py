@@ -14,12 +14,17 @@ import time
 import httpx
 import pytest
 
-from service.cli.campaigns import awaiting_message, follow_campaign
+from service.cli.campaigns import awaiting_message, follow_campaign, print_summary
 from service.cli.client import connect
+from service.runner.simulation import SimulationRequest
 from tests.service.server import start_server
+from tests.service.standin import campaign_surface
 from tests.service.workflows.test_calibration import CAMPAIGN, STUDY, SURFACE, wait_campaign
 
 API = "/api/v1"
+TENSION = {"name": "axial tension", "rig": {"kind": "tension"}, "response": "Fb_N",
+           "measured": 150.0}
+BODY = {**CAMPAIGN, "validation": [TENSION]}
 
 
 def run_standin(base: str, campaign_id: int, *extra: str) -> subprocess.CompletedProcess:
@@ -27,6 +32,11 @@ def run_standin(base: str, campaign_id: int, *extra: str) -> subprocess.Complete
     return subprocess.run([sys.executable, "-m", "tests.service.external_standin", base,
                            str(campaign_id), *extra], capture_output=True, text=True,
                           timeout=300)
+
+
+def roles_of(campaign: dict) -> dict[str, int]:
+    """The design id of each role the campaign awaits."""
+    return {w["role"]: w["design_id"] for w in campaign["awaiting_results"]}
 
 
 def wait_for_line(log: io.StringIO, text: str, timeout_s: float = 60) -> None:
@@ -38,12 +48,12 @@ def wait_for_line(log: io.StringIO, text: str, timeout_s: float = 60) -> None:
 
 def create(base: str, study: dict) -> tuple[dict, dict]:
     study = httpx.post(f"{base}{API}/studies", json=study).json()
-    created = httpx.post(f"{base}{API}/studies/{study['id']}/campaigns", json=CAMPAIGN)
+    created = httpx.post(f"{base}{API}/studies/{study['id']}/campaigns", json=BODY)
     assert created.status_code == 201, created.text
     return study, created.json()
 
 
-def test_an_external_campaign_runs_the_seed_chain_from_uploaded_sheets(tmp_path):
+def test_an_external_campaign_runs_the_seed_chain_from_uploaded_sheets(tmp_path, capsys):
     process, base = start_server(tmp_path, "--simulator", SURFACE)
     try:
         external, campaign = create(base, {**STUDY, "name": "external stem",
@@ -54,7 +64,7 @@ def test_an_external_campaign_runs_the_seed_chain_from_uploaded_sheets(tmp_path)
         waiting = wait_campaign(base, campaign["id"],
                                 lambda c: c["state"] == "awaiting_results")
         [sheet] = waiting["awaiting_results"]
-        assert sheet["runs_waiting"] == 2 * 8 and sheet["responses"] == ["Fb_N"]
+        assert sheet["runs_waiting"] == 2 * 8 and sheet["responses"] == ["Fb_N", "failed"]
         assert sheet["sheet_url"] == f"{API}/designs/{sheet['design_id']}/runs?format=csv"
         message = awaiting_message(waiting, base)
         assert f"{base}{API}/designs/{sheet['design_id']}/results" in message
@@ -79,8 +89,25 @@ def test_an_external_campaign_runs_the_seed_chain_from_uploaded_sheets(tmp_path)
             "awaiting_results", "ascent", before["designs"])
         # the follower of ``bondcal calibrate`` rode out the restart and names the sheet
         wait_for_line(log, "stage ascent: awaiting your results")
-        second = run_standin(base, campaign["id"])
-        assert second.returncode == 0 and "succeeded" in second.stdout, second.stderr
+        second = run_standin(base, campaign["id"], "--stop-at", "verification")
+        assert second.returncode == 0, second.stderr
+        verifying = httpx.get(f"{base}{API}/campaigns/{campaign['id']}").json()
+        wait_for_line(log, "run it with the rig: {'kind': 'tension'}")
+        # while the stage waits, a result can be corrected: a mistyped value, then the
+        # right one (what the stand-in would give), which the stand-in keeps
+        run = httpx.get(f"{base}{API}/designs/{roles_of(verifying)['verification']}/runs"
+                        ).json()["items"][0]
+        typo = httpx.post(f"{base}{API}/runs/{run['id']}/result",
+                          json={"responses": {"Fb_N": 1.0, "failed": 1.0}})
+        assert typo.status_code == 200, typo.text
+        right = campaign_surface(SimulationRequest(0, 1, {}, run["actual"], run["seed"]),
+                                 lambda fraction: None).responses["Fb_N"]
+        fixed = httpx.put(f"{base}{API}/runs/{run['id']}/result", json={
+            "responses": {"Fb_N": right, "failed": 1.0}, "changed_by": "lab",
+            "reason": "typo"})
+        assert fixed.status_code == 200 and fixed.json()["result"]["version"] == 2, fixed.text
+        third = run_standin(base, campaign["id"])
+        assert third.returncode == 0 and "succeeded" in third.stdout, third.stderr
         follower.join(60)
         done = httpx.get(f"{base}{API}/campaigns/{campaign['id']}").json()
         service_run = wait_campaign(base, inside["id"], lambda c: c["state"] != "running")
@@ -103,10 +130,17 @@ def test_an_external_campaign_runs_the_seed_chain_from_uploaded_sheets(tmp_path)
     assert done["state"] == "succeeded", done["error"]
     assert service_run["state"] == "succeeded", service_run["error"]
     assert followed["state"] == "succeeded"
+    # the verification waits for the optimum on 4 packings and for the validation test,
+    # whose sheet says which rig to run it in
+    roles = {w["role"]: w for w in verifying["awaiting_results"]}
+    assert roles["verification"]["runs_waiting"] == 4
+    assert roles["validation"]["name"] == "axial tension"
+    assert roles["validation"]["overrides"] == {"rig": {"kind": "tension"}}
     # a stage analysed and built on is not corrected behind the campaign's back
     assert late.status_code == 409 and "start a new campaign" in late.json()["detail"]
     # every result was uploaded, none simulated by the service, none twice
-    assert all(r["source"] == "external" and r["version"] == 1 for r in results)
+    assert all(r["source"] == "external" for r in results)
+    assert sorted(r["version"] for r in results)[-2:] == [1, 2]
     assert all(external_designs)
     assert all(run["attempt"] == 1 and run["started_unix_s"] == run["finished_unix_s"]
                for items in runs.values() for run in items)
@@ -124,5 +158,9 @@ def test_an_external_campaign_runs_the_seed_chain_from_uploaded_sheets(tmp_path)
     assert a["verification"]["all"]["mean"] == pytest.approx(
         b["verification"]["all"]["mean"], rel=1e-9)
     assert a["verification"]["verdict"]["verified"] is True
+    assert a["validation"][0]["values"] == pytest.approx(b["validation"][0]["values"],
+                                                         rel=1e-6)
     assert html.status_code == 200 and "Verified" in html.text
+    print_summary(ours)  # no timing stage: the wall time has no expected part
+    assert "wall time: real" in capsys.readouterr().out
     assert external["simulator"] == "external"
