@@ -9,7 +9,8 @@ import time
 import httpx
 import pytest
 
-from service.cli.client import watch_design
+from service.cli.campaigns import study_id_for
+from service.cli.client import ClientError, connect, watch_design
 from tests.service.server import STUDY, free_port, start_server
 
 BONDCAL = [sys.executable, "-m", "service.cli"]
@@ -195,3 +196,17 @@ def test_patiently_retries_a_service_that_does_not_answer_then_gives_up():
 
     with pytest.raises(ServiceUnreachable):
         patiently(never, 0.0, reconnect_s=0.05, sleep=lambda s: time.sleep(0.01))
+
+
+def test_a_campaign_file_reuses_its_study_only_with_the_same_factors_and_simulator(
+        server, request):
+    study = {**STUDY, "name": request.node.name}
+    client = connect(server)
+    first = study_id_for(client, study)
+    assert study_id_for(client, study) == first
+    with pytest.raises(ClientError, match="simulated by dem_core, not external"):
+        study_id_for(client, {**study, "simulator": "external"})
+    moved = {**study, "factors": [{**STUDY["factors"][0], "high": 9.9e11},
+                                  *STUDY["factors"][1:]]}
+    with pytest.raises(ClientError, match="other factors"):
+        study_id_for(client, moved)
