@@ -99,6 +99,7 @@ def summary(campaign: dict, effect: str | None, label: str, hidden: dict, seed: 
     after = outputs.get("after") or {}
     return {"effect": effect, "strength": label, "hidden": hidden, "seed": seed,
             "named": found["named"], "indistinguishable": found["indistinguishable"],
+            "partial": found.get("partial"), "removable_share": after.get("removable_share"),
             "significant": found["significant"], "largest_move": largest_move(outputs),
             "gap_before": found["weighted_rms"], "gap_after": after.get("weighted_rms"),
             "gap_reduction": after.get("gap_reduction"),

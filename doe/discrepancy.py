@@ -24,11 +24,12 @@ evidence is the partial F statistic F = ((RSS₀ − RSS_k)/p_k) against F(p_k, 
 smallest pooled degrees of freedom, with RSS₀ = Σ w r² the residual sum of the calibrated
 model itself; the candidates' p-values are Holm-corrected.  Candidates are ranked by
 Akaike's criterion with known variance, AIC_k = RSS_k + 2 p_k (AIC of no effect: RSS₀),
-and BIC_k = RSS_k + p_k ln m is reported beside it.  The best candidate is named only if it
-is significant.  Two candidates cannot be told apart with these data when both explain the
-residuals down to measurement error (a lack-of-fit test), or, when none does, when they lie
-within ΔAIC < 2 (Burnham & Anderson's rule); :func:`separating_measurements` then says
-where their fitted patterns differ most.
+and BIC_k = RSS_k + p_k ln m is reported beside it.  A candidate is named only if it
+explains the residuals: it is significant, leaves no significant lack of fit and leaves no
+point disagreeing beyond measurement error.  When none does, nothing is named ("not
+explained"): the best significant one by AIC is reported as partial, marked inadequate.
+Two candidates that both explain the residuals cannot be told apart with these data;
+:func:`separating_measurements` then says where their fitted patterns differ most.
 
 **Calibration.** :func:`fit_parameters` fits, per data point, a second-order response
 surface of the prediction over a design in the effect's coded parameters (or a region of
@@ -204,25 +205,39 @@ def fit_signature(name: str, residual, se, signature, bounds, df_error: float,
 
 @dataclass(frozen=True)
 class Ranking:
-    """The candidates ranked by AIC, and what the evidence allows one to say."""
+    """The candidates ranked by AIC, and what the evidence allows one to say: the effect
+    named, those that cannot be told apart, or, when no candidate explains the residuals,
+    the best partial one (``partial``, none named)."""
 
     fits: tuple[SignatureFit, ...]
     table: pd.DataFrame
     named: str | None
     indistinguishable: tuple[str, ...]
     verdict: str
+    partial: str | None = None
+
+
+def points_left_significant(residual, se, fitted, point_df, alpha: float) -> int:
+    """How many points still disagree (two-sided t, Holm at ``alpha``) once a candidate's
+    fitted pattern is taken off the residuals."""
+    left = (np.asarray(residual, float) - np.asarray(fitted, float)) / np.asarray(se, float)
+    p = 2 * stats.t.sf(np.abs(left), np.asarray(point_df, float))
+    return int(holm(p, alpha)[0].sum())
 
 
 def rank_candidates(residual, se, signatures: Mapping[str, tuple], df_error: float,
-                    alpha: float = 0.05) -> Ranking:
+                    alpha: float = 0.05, point_df=None) -> Ranking:
     """Fit every candidate, Holm-correct their p-values, rank by AIC and decide.
 
-    ``signatures`` maps a candidate to (m × p signature, p × 2 bounds, parameter names).
-    A candidate is *adequate* when what it leaves, RSS_k, passes the lack-of-fit test
-    F = (RSS_k / (m − p_k)) against F(m − p_k, ν) at ``alpha`` (one degree of freedom at
-    least).  Among the significant candidates (Holm): two or more adequate ones cannot be
-    told apart; exactly one is named; if none is adequate the best by AIC is named unless
-    another lies within ΔAIC < 2 of it.  Otherwise the verdict says why none is named.
+    ``signatures`` maps a candidate to (m × p signature, p × 2 bounds, parameter names);
+    ``point_df`` are the points' degrees of freedom (``df_error`` each when not given).
+    A candidate *explains* the residuals when it is significant (Holm), adequate (what it
+    leaves, RSS_k, passes the lack-of-fit test F = (RSS_k / (m − p_k)) against
+    F(m − p_k, ν) at ``alpha``, one degree of freedom at least) and leaves no point
+    significant (:func:`points_left_significant`).  Exactly one such candidate is named;
+    two or more cannot be told apart.  When none explains them, nothing is named: the
+    best significant candidate by AIC is the ``partial`` one, marked inadequate with its
+    explained fraction (with those within ΔAIC < 2 of it in the verdict).
     """
     if not signatures:
         raise DoeError("rank_candidates needs at least one candidate")
@@ -243,33 +258,45 @@ def rank_candidates(residual, se, signatures: Mapping[str, tuple], df_error: flo
     table["lack_of_fit_p"] = stats.f.sf(table["rss"] / lack, lack, df_error)
     table["adequate"] = table["lack_of_fit_p"] > alpha
     fits_in_order = tuple({f.name: f for f in fits}[n] for n in table["name"])
+    df_points = np.full(m, float(df_error)) if point_df is None else point_df
+    table["points_left_significant"] = [
+        points_left_significant(residual, se, f.fitted, df_points, alpha)
+        for f in fits_in_order]
     significant = table[table["p_adjusted"] < alpha]
     if significant.empty:
         best = table.iloc[0]
         verdict = (f"no candidate explains the residuals significantly (best: {best['name']}, "
                    f"Holm-adjusted p = {best['p_adjusted']:.3g})")
         return Ranking(fits_in_order, table, None, (), verdict)
-    adequate = tuple(significant["name"][significant["adequate"]])
-    if len(adequate) >= 2:
-        verdict = (f"{' and '.join(adequate)} each explain the residuals within measurement "
-                   f"error; these data cannot tell them apart")
-        return Ranking(fits_in_order, table, None, adequate, verdict)
-    best = (significant[significant["name"] == adequate[0]].iloc[0] if adequate
-            else significant.iloc[0])
-    if not adequate:
-        close = tuple(significant["name"][(significant["aic"] - best["aic"] < 2.0)
-                                          & (significant["name"] != best["name"])])
-        if close:
-            group = (best["name"], *close)
-            verdict = (f"{' and '.join(group)} explain the residuals about equally well "
-                       f"(ΔAIC < 2); these data cannot tell them apart")
-            return Ranking(fits_in_order, table, None, group, verdict)
+    explains = significant["adequate"] & (significant["points_left_significant"] == 0)
+    explaining = tuple(significant["name"][explains])
+    if len(explaining) >= 2:
+        verdict = (f"{' and '.join(explaining)} each explain the residuals within "
+                   f"measurement error; these data cannot tell them apart")
+        return Ranking(fits_in_order, table, None, explaining, verdict)
+    if not explaining:
+        best = significant.iloc[0]
+        close = list(significant["name"][(significant["aic"] - best["aic"] < 2.0)
+                                         & (significant["name"] != best["name"])])
+        left = int(best["points_left_significant"])
+        verdict = (f"the best partial candidate, {best['name']}, explains "
+                   f"{100 * best['explained_fraction']:.0f} % of the weighted residual sum "
+                   f"of squares (Holm-adjusted p = {best['p_adjusted']:.3g}) but is "
+                   f"inadequate: "
+                   + ("its lack of fit is significant"
+                      f" (p = {best['lack_of_fit_p']:.2g})" if not best["adequate"] else "")
+                   + (" and " if not best["adequate"] and left else "")
+                   + (f"{left} point(s) still disagree beyond measurement error" if left
+                      else "")
+                   + (f"; {' and '.join(close)} within ΔAIC < 2 of it" if close else ""))
+        return Ranking(fits_in_order, table, None, (), verdict, partial=str(best["name"]))
+    best = significant[significant["name"] == explaining[0]].iloc[0]
     others = table[table["name"] != best["name"]]["aic"]
     gap = float(others.min() - best["aic"]) if len(others) else float("inf")
     verdict = (f"{best['name']} explains {100 * best['explained_fraction']:.0f} % of the "
                f"weighted residual sum of squares (Holm-adjusted p = "
-               f"{best['p_adjusted']:.3g}, AIC {gap:+.1f} to the next candidate"
-               f"{', and leaves no significant lack of fit' if best['adequate'] else ''})")
+               f"{best['p_adjusted']:.3g}, AIC {gap:+.1f} to the next candidate), and "
+               f"leaves no significant lack of fit and no point disagreeing")
     return Ranking(fits_in_order, table, str(best["name"]), (), verdict)
 
 

@@ -218,6 +218,8 @@ def discrepancy(client: httpx.Client, study_id: int, path: str | Path, output: P
 def print_discrepancy(report: dict) -> None:
     """A discrepancy analysis's outcome in a few lines."""
     campaign, outputs = report["campaign"], report["outputs"]
+    if report.get("headline"):
+        print(report["headline"])
     print(f"discrepancy analysis {campaign['id']}: {campaign['state']} "
           f"(stage {campaign['stage']})")
     if campaign.get("error"):

@@ -97,7 +97,9 @@ def campaign_report(db: Database, campaign_id: int) -> dict:
                                 | {"rig": t["rig"].get("kind")}
                                 for t in outputs.get("validation", [])]
     tables |= discrepancy_tables(outputs)
-    return jsonable({"campaign": {k: v for k, v in campaign.items() if k != "outputs"},
+    headline = (outputs.get("discrepancy") or {}).get("headline")
+    return jsonable({**({"headline": headline} if headline else {}),
+                     "campaign": {k: v for k, v in campaign.items() if k != "outputs"},
                      "study": study, "outputs": outputs, "curves": curves,
                      "tables": tables})
 
@@ -109,6 +111,8 @@ def discrepancy_tables(outputs: dict) -> dict[str, list[dict]]:
         return {}
     tables = {"residuals_before": found["residuals"], "candidates": found["ranking"],
               "separating_measurements": found["separating"]}
+    if found.get("pattern"):
+        tables["unexplained_pattern"] = found["pattern"]
     if outputs.get("calibration"):
         tables["effect_parameters"] = outputs["calibration"]["parameters"]
     if outputs.get("after"):

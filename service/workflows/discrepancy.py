@@ -6,15 +6,17 @@ Stages (a campaign with ``settings["workflow"] == "discrepancy"``):
    unmeasured ``extra_conditions``), once as it is and once per parameter of every candidate
    effect at its probe value (coded 0, the middle of its physical range).  Then
    :mod:`doe.discrepancy` compares the model with the measurements (residuals, Holm),
-   fits each candidate's signature to the residual pattern, ranks the candidates and names
-   one only if the evidence allows; when two cannot be told apart it says which extra
-   measurement would separate them.  A null finding ends the workflow here.
-2. ``calibration``: a design over the named effect's coded parameters (five levels for one,
+   fits each candidate's signature to the residual pattern and ranks the candidates; when
+   two cannot be told apart it says which extra measurement would separate them.  Else the
+   best one is to be tested (:func:`to_test`).  A null finding ends the workflow here.
+2. ``calibration``: a design over the tested effect's coded parameters (five levels for one,
    a face-centred central composite for two or more, with any re-tuned bond parameters);
    quadratic surfaces of every prediction, fitted to the measurements by bounded least
    squares, with Gauss–Newton intervals.
 3. ``verification``: the model with the effect at its calibrated value at every measured
-   condition: the residuals after, and how much the weighted RMS gap shrank.
+   condition: the residuals after, how much the weighted RMS gap shrank against its noise
+   floor, and the final finding (:func:`tested`): the effect named, or the disagreement
+   not explained.
 
 Parameters are coded per candidate: −1 is the effect switched off, +1 the far end of its
 physical range, linear in the parameter or, for the Weibull modulus m, in 1/m (so that
@@ -363,19 +365,112 @@ def analyse(settings: dict, evaluations: dict) -> dict:
         # β = 1 is the probe (coded 0): the range −1…+1 is β ∈ [0, 2]
         signatures[name] = (columns, [[0.0, 2.0]] * len(parameters), parameters)
     ranking = rank_candidates(table["residual"], table["residual_se"], signatures, df_error,
-                              settings["alpha"])
+                              settings["alpha"], point_df=table["df"])
     significant = int(table["significant"].sum())
     out = {"residuals": records(table), "significant": significant, "points": len(table),
            "weighted_rms": weighted_rms(table["residual"], table["residual_se"]),
            "pooled_cv": {f: {"cv": v, "df": d} for f, (v, d) in cv.items()},
            "ranking": records(ranking.table), "verdict": ranking.verdict,
            "named": ranking.named, "indistinguishable": list(ranking.indistinguishable),
-           "signatures": changes,
+           "partial": ranking.partial, "signatures": changes,
            "fits": {f.name: f.as_dict() for f in ranking.fits}, "separating": []}
     if ranking.indistinguishable:
         out["separating"] = _separating(settings, evaluations, ranking, cv)
+    out["explained"] = bool(ranking.named or ranking.indistinguishable)
+    if significant:
+        out["pattern"] = residual_pattern(table, settings)
+        out["would_help"] = unmeasured_where_it_disagrees(settings, evaluations, table)
+    out["headline"] = headline(out)
     out["finding"] = _finding(out, settings)
     return out
+
+
+def to_test(found: dict, add: str) -> str | None:
+    """The effect the workflow adds and calibrates to test whether it explains the
+    disagreement: with ``add: auto`` the one the signatures name, else the best partial
+    candidate; none when candidates cannot be told apart or none is significant."""
+    if add == "auto":
+        return found["named"] or found["partial"]
+    return None if add == "none" else add
+
+
+REMOVABLE_SHARE = 0.7
+
+
+def noise_floor(residual_se) -> float:
+    """The weighted RMS gap a perfect model would leave: each residual pure noise of its
+    standard error, E[Σ w r²] = m, so the floor is √(m / Σ w), w = 1/se²."""
+    w = 1.0 / np.asarray(residual_se, float) ** 2
+    return float(np.sqrt(len(w) / np.sum(w)))
+
+
+def tested(found: dict, after: dict, added: str, settings: dict) -> dict:
+    """The finding once ``added`` has been calibrated: it is named when, at its calibrated
+    value, no point disagrees any more, or it removes at least 70 % of the removable gap
+    (the gap above the noise floor); otherwise the disagreement is not explained, and
+    ``added`` is the best partial candidate, with what it removed."""
+    share = after["removable_share"]
+    confirmed = after["significant"] == 0 or (share is not None and share >= REMOVABLE_SHARE)
+    out = {**found, "named": added if confirmed else None, "partial": None if confirmed
+           else added, "explained": confirmed, "tested": added}
+    out["headline"] = headline(out)
+    left = (f"adding {added} and calibrating it, the weighted RMS gap went from "
+            f"{100 * found['weighted_rms']:.2f} % to {100 * after['weighted_rms']:.2f} % "
+            f"(noise floor {100 * after['noise_floor']:.2f} %"
+            + (f", {100 * share:.0f} % of the removable gap removed" if share is not None
+               else "") + f") and {after['significant']} of {found['points']} points still "
+            "disagree")
+    evidence = _finding(out, settings)[len(out["headline"]) + 2:]
+    out["finding"] = (f"{out['headline']}: {left}. {evidence}" if confirmed else
+                      f"{out['headline']}. {added}, the best candidate, is only partial: "
+                      f"{left} (at least {100 * REMOVABLE_SHARE:.0f} % of the removable gap "
+                      f"removed, or no point left disagreeing, would have named it). "
+                      f"{evidence}")
+    return out
+
+
+def headline(out: dict) -> str:
+    """The finding's first line: what the analysis can say, in a few words."""
+    if out.get("added") and not out.get("tested"):
+        return (f"testing: {out['added']} is added and calibrated to see whether it "
+                "explains the disagreement")
+    if out["named"] and out.get("tested"):
+        return (f"named: {out['named']} is the most likely missing effect; added and "
+                "calibrated, it removes the disagreement")
+    if out["named"]:
+        return f"named: {out['named']} is the most likely missing effect"
+    if out["indistinguishable"]:
+        return (f"indistinguishable: {' and '.join(out['indistinguishable'])} each explain "
+                "the disagreement; these data cannot tell them apart")
+    if out["significant"]:
+        return "not explained: no candidate explains the disagreement"
+    return "no significant discrepancy: the model agrees with every measurement"
+
+
+def residual_pattern(table: pd.DataFrame, settings: dict) -> list[dict]:
+    """The points that disagree, largest first: each test's condition (rig, loading
+    speed, effects), the feature and the sign and size of its relative residual."""
+    conditions = {m["name"]: m for m in settings["measurements"]}
+    rows = table[table["significant"]].reindex(
+        table[table["significant"]]["residual"].abs().sort_values(ascending=False).index)
+    return [{"condition": r["condition"], "feature": r["feature"],
+             "rig": (conditions[r["condition"]].get("rig") or {}).get("kind"),
+             "loading_speed_m_s": (conditions[r["condition"]].get("rig") or {}).get(
+                 "loading_speed_m_s"),
+             "effects": conditions[r["condition"]].get("effects") or {},
+             "residual_percent": 100 * float(r["residual"]),
+             "direction": "measured above the model" if r["residual"] > 0
+             else "measured below the model"} for _, r in rows.iterrows()]
+
+
+def unmeasured_where_it_disagrees(settings: dict, evaluations: dict, table: pd.DataFrame
+                                  ) -> list[dict]:
+    """Measurements that would help: the features not yet measured in the conditions
+    that disagree (the shape of the disagreement across features tells effects apart)."""
+    measured = set(_points_measured(settings))
+    disagreeing = list(dict.fromkeys(table["condition"][table["significant"]]))
+    return [{"condition": c, "feature": f} for c in disagreeing for f in FEATURES
+            if (c, f) not in measured and _predicted_everywhere(evaluations, c, f)]
 
 
 def _separating(settings: dict, evaluations: dict, ranking, cv) -> list[dict]:
@@ -406,22 +501,33 @@ def _predicted_everywhere(evaluations: dict, condition: str, feature: str) -> bo
 
 
 def _finding(out: dict, settings: dict) -> str:
+    """The headline, then the evidence behind it, in one paragraph."""
     where = (f"{out['significant']} of {out['points']} measured values disagree with the "
              f"model beyond measurement error (Holm, α = {settings['alpha']})")
     if out["named"]:
-        return f"{where}; the most likely missing effect is {out['named']}: {out['verdict']}"
+        return f"{out['headline']}. {where}; {out['verdict']}"
     if out["indistinguishable"]:
         tip = ""
         if out["separating"]:
             best = out["separating"][0]
             tip = (f"; measuring {best['feature']} in {best['condition']} would separate "
                    f"them ({best['separation']:.1f} standard errors apart)")
-        return f"{where}; {out['verdict']}{tip}"
+        return f"{out['headline']}. {where}; {out['verdict']}{tip}"
+    if out.get("added") and not out.get("tested"):
+        chosen = ("the signatures explain the disagreement with it"
+                  if out.get("signatures_named") else out["verdict"])
+        return f"{out['headline']}. {where}; {chosen}"
     if out["significant"]:
-        return f"{where}, but {out['verdict']}"
-    return (f"no significant discrepancy: every measured value lies within measurement "
-            f"error of the model (Holm, α = {settings['alpha']}) and {out['verdict']}; "
-            "no effect is named")
+        pattern = "; ".join(f"{p['condition']} {p['feature']} {p['residual_percent']:+.1f} %"
+                            for p in out["pattern"][:6])
+        helps = ", ".join(f"{h['feature']} in {h['condition']}" for h in out["would_help"][:4])
+        advice = (f"measuring {helps} would show the disagreement's shape across features"
+                  if helps else "every feature of the disagreeing tests is measured already: "
+                  "a test in another rig or condition, or another candidate, is needed")
+        return (f"{out['headline']}. {where}: {pattern}; {out['verdict']}. "
+                f"{advice[0].upper()}{advice[1:]}")
+    return (f"{out['headline']}. Every measured value lies within measurement error of the "
+            f"model (Holm, α = {settings['alpha']}) and {out['verdict']}; no effect is named")
 
 
 def _calibration_points(settings: dict, effect: str, centre: dict | None = None,
@@ -555,8 +661,11 @@ class Discrepancy:
         if stage == "signatures":
             found = analyse(settings, evaluations)
             add = settings["add"]
-            found["added"] = found["named"] if add == "auto" else (None if add == "none"
-                                                                   else add)
+            found["added"] = to_test(found, add)
+            if found["added"]:
+                found["signatures_named"], found["named"] = found["named"], None
+                found["headline"] = headline(found)
+                found["finding"] = _finding(found, settings)
             outputs["discrepancy"] = found
             return StageOutcome(outputs, "calibration" if found["added"] else None)
         if stage == "calibration":
@@ -566,7 +675,13 @@ class Discrepancy:
                                                       ["coded"])])
         before = campaign["outputs"]["discrepancy"]["weighted_rms"]
         gap = weighted_rms(after["residual"], after["residual_se"])
+        found = campaign["outputs"]["discrepancy"]
+        floor = noise_floor(after["residual_se"])
         outputs["after"] = {"residuals": records(after), "weighted_rms": gap,
                             "significant": int(after["significant"].sum()),
-                            "gap_reduction": 1.0 - gap / before if before else 0.0}
+                            "gap_reduction": 1.0 - gap / before if before else 0.0,
+                            "noise_floor": floor,
+                            "removable_share": (before - gap) / (before - floor)
+                            if before > floor else None}
+        outputs["discrepancy"] = tested(found, outputs["after"], found["added"], settings)
         return StageOutcome(outputs)

@@ -95,6 +95,38 @@ def test_measurements_that_agree_with_the_model_are_a_null_finding(service):
     assert "calibration" not in campaign["outputs"]
 
 
+def test_an_effect_outside_the_catalogue_is_not_explained_and_nothing_is_named(service):
+    """The interface weakens bending and compression only; without it among the
+    candidates, the best of them fits part of it. Added and calibrated to test it, it
+    leaves points disagreeing and most of the removable gap: the finding says the
+    disagreement is not explained, names nothing, and shows where it lies."""
+    base, study_id = service
+    body = {"model": {"parameters": {"A": 1e11}},
+            "measurements": measured({"interface.strength_ratio": 0.5}),
+            "candidates": ["moisture", "strength_scatter"]}
+    created = httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies", json=body)
+    campaign = wait_campaign(base, created.json()["id"], lambda c: c["state"] != "running")
+    assert campaign["state"] == "succeeded" and campaign["stage"] == "done"
+    found = campaign["outputs"]["discrepancy"]
+    assert found["named"] is None and found["indistinguishable"] == []
+    assert found["explained"] is False and found["partial"] in {"moisture", "strength_scatter"}
+    assert found["tested"] == found["partial"] == campaign["outputs"]["calibration"]["effect"]
+    assert found["finding"].startswith("not explained: no candidate explains the disagreement")
+    assert "is only partial" in found["finding"]
+    after = campaign["outputs"]["after"]
+    assert after["significant"] > 0 and after["removable_share"] < 0.7
+    assert after["noise_floor"] < found["weighted_rms"]
+    pattern = found["pattern"]
+    assert pattern and {p["rig"] for p in pattern} <= {"three-point-bending", "compression"}
+    assert all(p["residual_percent"] < 0 for p in pattern)
+    report = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}/report").json()
+    assert report["headline"] == "not explained: no candidate explains the disagreement"
+    page = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}/report",
+                     params={"format": "html"}).text
+    assert "Not explained: no candidate explains the disagreement." in page
+    assert "Where the unexplained disagreement lies" in page
+
+
 def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_path, capsys):
     base, study_id = service
     path = tmp_path / "measurements.json"
@@ -105,7 +137,8 @@ def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_p
                  "--output", str(tmp_path / "out")])
     printed = capsys.readouterr().out
     assert code == 0, printed
-    assert "most likely missing effect is interface" in printed
+    assert printed.splitlines()[0] == ("named: interface is the most likely missing effect; "
+                                       "added and calibrated, it removes the disagreement")
     assert "interface.strength_ratio = " in printed
     assert (tmp_path / "out" / "report.html").exists()
     assert (tmp_path / "out" / "gap.csv").exists()
