@@ -237,8 +237,11 @@ def print_discrepancy(report: dict) -> None:
               f"(95 % interval {row['ci95_low']:.4g} … {row['ci95_high']:.4g})")
     after = outputs.get("after")
     if after:
+        share = after.get("removable_share")
+        removed = "" if share is None else f", {100 * share:.0f} % of the removable gap"
         print(f"  weighted RMS gap after: {100 * after['weighted_rms']:.2f} % "
-              f"({100 * after['gap_reduction']:.0f} % smaller)")
+              f"({100 * after['gap_reduction']:.0f} % smaller; noise floor "
+              f"{100 * after['noise_floor']:.2f} %{removed})")
 
 
 def print_summary(report: dict) -> None:

@@ -125,6 +125,7 @@ def test_an_effect_outside_the_catalogue_is_not_explained_and_nothing_is_named(s
                      params={"format": "html"}).text
     assert "Not explained: no candidate explains the disagreement." in page
     assert "Where the unexplained disagreement lies" in page
+    assert "of the removable gap was removed" in page
 
 
 def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_path, capsys):
@@ -140,6 +141,7 @@ def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_p
     assert printed.splitlines()[0] == ("named: interface is the most likely missing effect; "
                                        "added and calibrated, it removes the disagreement")
     assert "interface.strength_ratio = " in printed
+    assert "noise floor" in printed and "of the removable gap" in printed
     assert (tmp_path / "out" / "report.html").exists()
     assert (tmp_path / "out" / "gap.csv").exists()
 

@@ -98,3 +98,16 @@ def test_the_calibrated_effect_parameter_brackets_the_hidden_value(runner):
         row["ci95_high"]
     assert set(PRE_PEAK) >= {r["feature"] for r in outputs["after"]["residuals"]}
     assert np.isfinite(outputs["after"]["weighted_rms"])
+
+
+def test_an_effect_outside_the_catalogue_is_not_explained_and_nothing_is_named(runner):
+    """A core bond radius ratio of 0.85 is no candidate (issue 18's case): the best
+    candidate, added and calibrated to test it, leaves the disagreement, so the finding is
+    "not explained" with that candidate as partial, not a confident wrong name."""
+    outputs, _ = analyse(runner, {"core_core.radius_ratio": 0.85})
+    found = outputs["discrepancy"]
+    assert found["significant"] > 0, found["finding"]
+    assert found["named"] is None and found["explained"] is False, found["finding"]
+    assert found["finding"].startswith("not explained: no candidate explains")
+    assert found["partial"] == found["tested"] == outputs["calibration"]["effect"]
+    assert found["pattern"] and outputs["after"]["significant"] > 0
