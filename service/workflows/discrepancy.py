@@ -404,12 +404,12 @@ def noise_floor(residual_se) -> float:
     return float(np.sqrt(len(w) / np.sum(w)))
 
 
-def tested(found: dict, after: dict, added: str, settings: dict) -> dict:
-    """The finding once ``added`` has been calibrated: it is named when, at its calibrated
-    value, no point disagrees any more, or it removes at least 70 % of the removable gap
-    (the gap above the noise floor); otherwise the disagreement is not explained, and
-    ``added`` is the best partial candidate, with what it removed."""
-    share = after["removable_share"]
+def tested(found: dict, after: dict, settings: dict) -> dict:
+    """The finding once the added effect has been calibrated: it is named when, at its
+    calibrated value, no point disagrees any more, or it removes at least 70 % of the
+    removable gap (the gap above the noise floor); otherwise the disagreement is not
+    explained, and the added effect is the best partial candidate, with what it removed."""
+    added, share = found["added"], after["removable_share"]
     confirmed = after["significant"] == 0 or (share is not None and share >= REMOVABLE_SHARE)
     out = {**found, "named": added if confirmed else None, "partial": None if confirmed
            else added, "explained": confirmed, "tested": added}
@@ -420,7 +420,7 @@ def tested(found: dict, after: dict, added: str, settings: dict) -> dict:
             + (f", {100 * share:.0f} % of the removable gap removed" if share is not None
                else "") + f") and {after['significant']} of {found['points']} points still "
             "disagree")
-    evidence = _finding(out, settings)[len(out["headline"]) + 2:]
+    evidence = _evidence(out, settings)
     out["finding"] = (f"{out['headline']}: {left}. {evidence}" if confirmed else
                       f"{out['headline']}. {added}, the best candidate, is only partial: "
                       f"{left} (at least {100 * REMOVABLE_SHARE:.0f} % of the removable gap "
@@ -435,8 +435,8 @@ def headline(out: dict) -> str:
         return (f"testing: {out['added']} is added and calibrated to see whether it "
                 "explains the disagreement")
     if out["named"] and out.get("tested"):
-        return (f"named: {out['named']} is the most likely missing effect; added and "
-                "calibrated, it removes the disagreement")
+        return (f"named: {out['named']} is the most likely missing effect, confirmed by "
+                "adding and calibrating it")
     if out["named"]:
         return f"named: {out['named']} is the most likely missing effect"
     if out["indistinguishable"]:
@@ -451,8 +451,8 @@ def residual_pattern(table: pd.DataFrame, settings: dict) -> list[dict]:
     """The points that disagree, largest first: each test's condition (rig, loading
     speed, effects), the feature and the sign and size of its relative residual."""
     conditions = {m["name"]: m for m in settings["measurements"]}
-    rows = table[table["significant"]].reindex(
-        table[table["significant"]]["residual"].abs().sort_values(ascending=False).index)
+    rows = table[table["significant"]]
+    rows = rows.loc[rows["residual"].abs().sort_values(ascending=False).index]
     return [{"condition": r["condition"], "feature": r["feature"],
              "rig": (conditions[r["condition"]].get("rig") or {}).get("kind"),
              "loading_speed_m_s": (conditions[r["condition"]].get("rig") or {}).get(
@@ -502,21 +502,27 @@ def _predicted_everywhere(evaluations: dict, condition: str, feature: str) -> bo
 
 def _finding(out: dict, settings: dict) -> str:
     """The headline, then the evidence behind it, in one paragraph."""
+    return f"{out['headline']}. {_evidence(out, settings)}"
+
+
+def _evidence(out: dict, settings: dict) -> str:
+    """What the headline rests on: the disagreement, the candidates' verdict and, when it
+    is not explained, its pattern and the measurements that would help."""
     where = (f"{out['significant']} of {out['points']} measured values disagree with the "
              f"model beyond measurement error (Holm, α = {settings['alpha']})")
     if out["named"]:
-        return f"{out['headline']}. {where}; {out['verdict']}"
+        return f"{where}; {out['verdict']}"
     if out["indistinguishable"]:
         tip = ""
         if out["separating"]:
             best = out["separating"][0]
             tip = (f"; measuring {best['feature']} in {best['condition']} would separate "
                    f"them ({best['separation']:.1f} standard errors apart)")
-        return f"{out['headline']}. {where}; {out['verdict']}{tip}"
+        return f"{where}; {out['verdict']}{tip}"
     if out.get("added") and not out.get("tested"):
         chosen = ("the signatures explain the disagreement with it"
                   if out.get("signatures_named") else out["verdict"])
-        return f"{out['headline']}. {where}; {chosen}"
+        return f"{where}; {chosen}"
     if out["significant"]:
         pattern = "; ".join(f"{p['condition']} {p['feature']} {p['residual_percent']:+.1f} %"
                             for p in out["pattern"][:6])
@@ -524,10 +530,9 @@ def _finding(out: dict, settings: dict) -> str:
         advice = (f"measuring {helps} would show the disagreement's shape across features"
                   if helps else "every feature of the disagreeing tests is measured already: "
                   "a test in another rig or condition, or another candidate, is needed")
-        return (f"{out['headline']}. {where}: {pattern}; {out['verdict']}. "
-                f"{advice[0].upper()}{advice[1:]}")
-    return (f"{out['headline']}. Every measured value lies within measurement error of the "
-            f"model (Holm, α = {settings['alpha']}) and {out['verdict']}; no effect is named")
+        return f"{where}: {pattern}; {out['verdict']}. {advice[0].upper()}{advice[1:]}"
+    return (f"Every measured value lies within measurement error of the model (Holm, "
+            f"α = {settings['alpha']}) and {out['verdict']}; no effect is named")
 
 
 def _calibration_points(settings: dict, effect: str, centre: dict | None = None,
@@ -683,5 +688,5 @@ class Discrepancy:
                             "noise_floor": floor,
                             "removable_share": (before - gap) / (before - floor)
                             if before > floor else None}
-        outputs["discrepancy"] = tested(found, outputs["after"], found["added"], settings)
+        outputs["discrepancy"] = tested(found, outputs["after"], settings)
         return StageOutcome(outputs)

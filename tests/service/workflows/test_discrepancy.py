@@ -138,8 +138,8 @@ def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_p
                  "--output", str(tmp_path / "out")])
     printed = capsys.readouterr().out
     assert code == 0, printed
-    assert printed.splitlines()[0] == ("named: interface is the most likely missing effect; "
-                                       "added and calibrated, it removes the disagreement")
+    assert printed.splitlines()[0] == ("named: interface is the most likely missing effect, "
+                                       "confirmed by adding and calibrating it")
     assert "interface.strength_ratio = " in printed
     assert "noise floor" in printed and "of the removable gap" in printed
     assert (tmp_path / "out" / "report.html").exists()
