@@ -37,6 +37,7 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks.service
 	$(BIN)/python -m benchmarks.cluster
 	$(BIN)/python -m benchmarks.discrepancy
+	$(BIN)/python -m benchmarks.discrepancy_false_alarms
 	$(BIN)/python -m benchmarks.dem
 
 serve: $(STAMP)

@@ -1,13 +1,13 @@
-"""The discrepancy workflow's full matrix: hidden effects × strengths × noise seeds.
+"""The discrepancy workflow's full matrix: hidden truths × strengths × noise seeds.
 
-For each hidden effect and strength, synthetic measurements (the calibrated model of
-:mod:`benchmarks.synthetic` with the effect on, 3 % noise, 5 replicates, 8 conditions) are
-analysed once per noise seed; a *hit* is the workflow naming that effect, and the gap
-reduction is measured after adding it.  Null data (no hidden effect) give the rate of
-false namings.  All analyses share one memoising runner, so the model's runs are
-simulated once.  Usage::
+For each cell (:func:`cells`), synthetic measurements (the calibrated model of
+:mod:`benchmarks.synthetic` with the truth on, 3 % noise, 8 conditions) are analysed once
+per noise seed; the right name is that effect or parameter (none for the null and for an
+effect outside the catalogue), and the gap reduction is measured after adding it.  All
+analyses share one memoising runner, so the model's runs are simulated once.  Usage::
 
-    python -m benchmarks.discrepancy [--seeds 3] [--null-seeds 20] [--workers 2] [--json F]
+    python -m benchmarks.discrepancy [--seeds 3] [--workers 2] [--unit] [--fresh-packings]
+        [--replicates 5] [--specimens N] [--refinements 1] [--json F]
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ import statistics
 import sys
 import time
 
-from benchmarks.synthetic import HIDDEN, analyse_synthetic
+from benchmarks.synthetic import HIDDEN, PRE_PEAK, UNIT_STUDY, analyse_synthetic
+from service.workflows.discrepancy_catalogue import EFFECTS
 from service.workflows.driver import LocalRunner
 
 SIMULATOR = "service.runner.dem_simulator:simulate"
@@ -33,10 +34,10 @@ WEAKER = {
 }
 
 
-def analyse(runner: LocalRunner, hidden: dict, seed: int) -> dict:
+def analyse(runner: LocalRunner, hidden: dict, seed: int, **options) -> dict:
     """One analysis of synthetic data with ``hidden`` effects and noise seed ``seed``;
     a failed one stops the benchmark with its reason."""
-    campaign, _ = analyse_synthetic(runner, hidden, seed)
+    campaign, _ = analyse_synthetic(runner, hidden, seed, **options)
     if campaign["state"] != "succeeded":
         raise SystemExit(f"analysis failed: {campaign['error']}")
     return campaign
@@ -48,44 +49,68 @@ def largest_move(outputs: dict) -> float:
                for r in outputs["discrepancy"]["residuals"])
 
 
+def cells(effects: list[str]) -> list[tuple[str, str, dict, dict, str | None]]:
+    """The matrix's cells: (name, strength, hidden, request options, the right name).
+
+    Each in-catalogue effect at two strengths; a core bond radius ratio 15 % low, once as
+    an effect outside the catalogue (only the physical effects are candidates: any name
+    is wrong) and once as a mis-calibrated parameter (the default candidates); the null.
+    """
+    out = [(effect, label, strengths[effect], {}, effect) for effect in effects
+           for label, strengths in (("strong", HIDDEN), ("weak", WEAKER))]
+    radius = {"core_core.radius_ratio": 0.85}
+    return [*out, ("radius, outside", "0.85", radius, {"candidates": list(EFFECTS)}, None),
+            ("radius, parameter", "0.85", radius, {}, "core_core.radius_ratio"),
+            ("none (null)", "-", {}, {}, None)]
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the matrix and print hit rates and gap reductions."""
+    """Run the matrix and print, per cell, how often the right, a wrong or no candidate
+    was named, and the gap reductions."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--null-seeds", type=int, default=20)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--effects", nargs="*", default=list(HIDDEN))
+    parser.add_argument("--unit", action="store_true",
+                        help="the acceptance tests' unit specimen instead of the coarse stem")
+    parser.add_argument("--fresh-packings", action="store_true",
+                        help="measure each replicate on a packing the model never saw")
+    parser.add_argument("--replicates", type=int, default=5)
+    parser.add_argument("--specimens", type=int, default=None,
+                        help="model packings per condition (default: the request's)")
+    parser.add_argument("--refinements", type=int, default=1)
     parser.add_argument("--json", help="write every analysis's summary here")
     args = parser.parse_args(argv)
     rows, started = [], time.perf_counter()
-    cases = [(effect, label, strengths[effect]) for effect in args.effects
-             for label, strengths in (("strong", HIDDEN), ("weak", WEAKER))]
+    options = {"refinements": args.refinements, "replicates": args.replicates,
+               "fresh_packings": args.fresh_packings,
+               **({"study": UNIT_STUDY, "features": PRE_PEAK} if args.unit else {}),
+               **({"specimens": args.specimens} if args.specimens else {})}
+    matrix = cells(args.effects)
     with LocalRunner(SIMULATOR, args.workers) as runner:
-        for effect, label, hidden in cases:
+        for name, label, hidden, extra, right in matrix:
             for seed in range(args.seeds):
-                campaign = analyse(runner, hidden, seed)
-                rows.append(summary(campaign, effect, label, hidden, seed))
+                campaign = analyse(runner, hidden, 1000 * (right is None) + seed,
+                                   **options, **extra)
+                rows.append(summary(campaign, name, label, hidden, seed) | {"right": right})
                 print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
-        for seed in range(args.null_seeds):
-            campaign = analyse(runner, {}, 1000 + seed)
-            rows.append(summary(campaign, None, "null", {}, 1000 + seed))
-            print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
-    print(f"{'hidden effect':18s} {'strength':8s} {'largest move':>12s} {'named':>7s} "
-          f"{'gap reduction (median, min)':>28s}")
-    for effect, label, _ in cases:
-        group = [r for r in rows if r["effect"] == effect and r["strength"] == label]
-        hits = sum(r["named"] == effect for r in group)
+    print(f"{'cell':18s} {'strength':8s} {'largest move':>12s} {'right':>6s} {'wrong':>6s} "
+          f"{'none':>6s} {'gap reduction (median, min)':>28s}")
+    for name, label, _, _, right in matrix:
+        group = [r for r in rows if r["effect"] == name and r["strength"] == label]
+        hits = sum(r["named"] is not None and r["named"] == right for r in group)
+        wrong = sum(r["named"] is not None and r["named"] != right for r in group)
         reductions = [r["gap_reduction"] for r in group if r["gap_reduction"] is not None
-                      and r["named"] == effect]
+                      and r["named"] == right and right is not None]
         move = statistics.median(r["largest_move"] for r in group)
         text = (f"{statistics.median(reductions):.2f}, {min(reductions):.2f}"
                 if reductions else "-")
-        print(f"{effect:18s} {label:8s} {100 * move:11.1f}% {hits:>3d}/{len(group):<3d} "
-              f"{text:>28s}")
-    null = [r for r in rows if r["strength"] == "null"]
-    clean = sum(r["named"] is None and not r["indistinguishable"] for r in null)
-    print(f"{'none (null)':18s} {'-':8s} {'':>12s} no effect named in {clean}/{len(null)}")
-    print(f"wall time {time.perf_counter() - started:.0f} s, {len(runner.cache)} DEM runs")
+        print(f"{name:18s} {label:8s} {100 * move:11.1f}% {hits:>6d} {wrong:>6d} "
+              f"{len(group) - hits - wrong:>6d} {text:>28s}")
+    named = [r for r in rows if r["named"] is not None]
+    print(f"wrong names: {sum(r['named'] != r['right'] for r in named)} of {len(rows)} "
+          f"analyses; wall time {time.perf_counter() - started:.0f} s, "
+          f"{len(runner.cache)} DEM runs")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:
             json.dump(rows, handle, indent=1)

@@ -3,8 +3,9 @@
 Pure functions on arrays and DataFrames; the service feeds them simulated predictions.
 
 **Residuals.** For each measured data point c (a test condition and a curve feature) with
-replicates y_c1…y_cn and the model's prediction ŷ_c (the mean over its packings, with
-standard error se(ŷ_c)), the relative residual is
+replicates y_c1…y_cn and the model's prediction ŷ_c (the mean over its N packings, with
+standard error se(ŷ_c) = CV_pack ŷ_c / √N, the between-packing coefficient of variation
+pooled per test and feature by :func:`pooled_packing_cv`), the relative residual is
 
     r_c = (ȳ_c − ŷ_c) / ŷ_c,      se(r_c) = √(se(ȳ_c)² + se(ŷ_c)²) / |ŷ_c|.
 
@@ -92,14 +93,35 @@ def pooled_cv(replicates: Mapping[tuple[str, str], Sequence[float]]
             for f, (s, df) in sums.items()}
 
 
+def pooled_packing_cv(spread: Mapping[tuple[str, str], tuple[float, float, int]],
+                      groups: Mapping[str, str]) -> dict[tuple[str, str], tuple[float, int]]:
+    """The model's between-packing coefficient of variation, pooled per (group, feature).
+
+    ``spread`` maps (condition, feature) to (mean, standard deviation, packings) of the
+    model's prediction over its packings, ``groups`` each condition to its group (the
+    test it is: a packing's scatter is a property of the test, the same at every speed or
+    moisture).  CV² is the df-weighted mean of the conditions' (s/ŷ)², with Σ (N − 1)
+    degrees of freedom; conditions with one packing add nothing.
+    """
+    sums: dict[tuple[str, str], list[float]] = {}
+    for (condition, feature), (mean, sd, n) in spread.items():
+        acc = sums.setdefault((groups[condition], feature), [0.0, 0])
+        if n > 1 and mean != 0 and np.isfinite(sd):
+            acc[0] += (n - 1) * (sd / abs(mean)) ** 2
+            acc[1] += n - 1
+    return {k: (float(np.sqrt(s / df)) if df else 0.0, int(df)) for k, (s, df) in sums.items()}
+
+
 def residual_table(replicates: Mapping[tuple[str, str], Sequence[float]],
-                   predicted: Mapping[tuple[str, str], tuple[float, float, int]],
+                   predicted: Mapping[tuple[str, str], tuple[float, float, float]],
                    alpha: float = 0.05) -> pd.DataFrame:
     """Relative residuals with their uncertainty, t tests and Holm-adjusted p-values.
 
-    ``predicted`` maps each measured (condition, feature) to (mean, standard error, number
-    of packings) of the model's prediction.  Raises DoeError when a feature has no
-    replicate degrees of freedom (its measurement error cannot be estimated).
+    ``predicted`` maps each measured (condition, feature) to (mean, standard error,
+    degrees of freedom of that error) of the model's prediction: the error of a mean over
+    packings, for a new specimen's population mean (0 and 0 for one packing).  Raises
+    DoeError when a feature has no replicate degrees of freedom (its measurement error
+    cannot be estimated).
     """
     cv = pooled_cv(replicates)
     rows = []
@@ -107,7 +129,7 @@ def residual_table(replicates: Mapping[tuple[str, str], Sequence[float]],
         v = np.asarray(values, float)
         if (condition, feature) not in predicted:
             raise DoeError(f"measurement {condition}/{feature}: no prediction to compare with")
-        mean_pred, se_pred, n_pred = predicted[(condition, feature)]
+        mean_pred, se_pred, df_pred = predicted[(condition, feature)]
         f_cv, f_df = cv[feature]
         if f_df == 0:
             raise DoeError(f"feature {feature}: needs replicates (≥ 2 in some condition) "
@@ -117,7 +139,7 @@ def residual_table(replicates: Mapping[tuple[str, str], Sequence[float]],
                            "residual is undefined")
         se_meas = f_cv * abs(v.mean()) / np.sqrt(len(v))
         se = np.hypot(se_meas, se_pred) / abs(mean_pred)
-        df = welch_df(se_meas, f_df, se_pred, n_pred - 1)
+        df = welch_df(se_meas, f_df, se_pred, df_pred)
         residual = (v.mean() - mean_pred) / mean_pred
         t = residual / se if se > 0 else np.inf * np.sign(residual)
         rows.append({"condition": condition, "feature": feature, "n": len(v),
@@ -226,11 +248,16 @@ def points_left_significant(residual, se, fitted, point_df, alpha: float) -> int
 
 
 def rank_candidates(residual, se, signatures: Mapping[str, tuple], df_error: float,
-                    alpha: float = 0.05, point_df=None) -> Ranking:
+                    alpha: float = 0.05, point_df=None,
+                    points_disagree: bool = True) -> Ranking:
     """Fit every candidate, Holm-correct their p-values, rank by AIC and decide.
 
     ``signatures`` maps a candidate to (m × p signature, p × 2 bounds, parameter names);
     ``point_df`` are the points' degrees of freedom (``df_error`` each when not given).
+    With ``points_disagree`` false (no point disagrees beyond its error) nothing is named:
+    a candidate explains a disagreement, and a joint pattern within the error is too weak
+    evidence (when the model's packing error is shared by the points, the F tests read it
+    as a pattern).
     A candidate *explains* the residuals when it is significant (Holm), adequate (what it
     leaves, RSS_k, passes the lack-of-fit test F = (RSS_k / (m − p_k)) against
     F(m − p_k, ν) at ``alpha``, one degree of freedom at least) and leaves no point
@@ -263,6 +290,11 @@ def rank_candidates(residual, se, signatures: Mapping[str, tuple], df_error: flo
         points_left_significant(residual, se, f.fitted, df_points, alpha)
         for f in fits_in_order]
     significant = table[table["p_adjusted"] < alpha]
+    if not points_disagree:
+        best = table.iloc[0]
+        verdict = (f"no point disagrees beyond its error, so no candidate is named (best by "
+                   f"AIC: {best['name']}, Holm-adjusted p = {best['p_adjusted']:.3g})")
+        return Ranking(fits_in_order, table, None, (), verdict)
     if significant.empty:
         best = table.iloc[0]
         verdict = (f"no candidate explains the residuals significantly (best: {best['name']}, "

@@ -357,7 +357,10 @@ class DiscrepancyIn(Strict):
     retune: list[str] = Field(default_factory=list, max_length=4)
     retune_fraction: float = Field(default=0.2, gt=0, lt=1)
     refinements: int = Field(default=1, ge=0, le=3)
-    specimens: int = Field(default=1, ge=1, le=20)
+    max_tested: int = Field(default=3, ge=1, le=6)
+    # model packings per condition: 4 keeps null data on fresh packings quiet in ≥ 19 of
+    # 20 (benchmarks.discrepancy_false_alarms); 1 only when the data are the model's own
+    specimens: int = Field(default=4, ge=1, le=20)
     seed: int = Field(default=0, ge=0, le=2**32 - 1)
     alpha: float = Field(default=0.05, gt=0, lt=0.5)
     max_attempts: int = Field(default=3, ge=1, le=20)

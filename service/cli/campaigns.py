@@ -232,6 +232,11 @@ def print_discrepancy(report: dict) -> None:
     for row in found["ranking"]:
         print(f"    {row['name']}: explains {100 * row['explained_fraction']:.0f} %, "
               f"Holm-adjusted p {row['p_adjusted']:.3g}, ΔAIC {row['delta_aic']:.1f}")
+    for test in found.get("tests") or []:
+        share = test["removable_share"]
+        print(f"  tested {test['candidate']}: gap {100 * test['weighted_rms']:.2f} %, "
+              + ("" if share is None else f"{100 * share:.0f} % of the removable gap removed, ")
+              + f"{test['significant']} points still disagree")
     for row in outputs.get("calibration", {}).get("parameters", []):
         print(f"  {row['parameter']} = {row['value']:.4g} "
               f"(95 % interval {row['ci95_low']:.4g} … {row['ci95_high']:.4g})")

@@ -113,6 +113,8 @@ def discrepancy_tables(outputs: dict) -> dict[str, list[dict]]:
               "separating_measurements": found["separating"]}
     if found.get("pattern"):
         tables["unexplained_pattern"] = found["pattern"]
+    if found.get("tests"):
+        tables["tested_candidates"] = found["tests"]
     if outputs.get("calibration"):
         tables["effect_parameters"] = outputs["calibration"]["parameters"]
     if outputs.get("after"):

@@ -25,7 +25,7 @@ from __future__ import annotations
 import dataclasses
 
 from dem_core import DemError, InvalidSpecError
-from dem_core.model import BOND_FIELDS, PAIRS, Effects
+from dem_core.model import BOND_FIELDS, PAIRS, Effects, bond_sets
 from dem_core.rigs import RigSpec
 from dem_core.simulate import ENGINE_VERSION, RunSpec, run_simulation, spec_for
 from dem_core.specimen import SpecimenSpec
@@ -35,8 +35,9 @@ EFFECT_NAMES = {f"{effect}.{parameter}"
                 for effect, parameters in dataclasses.asdict(Effects()).items()
                 for parameter in parameters}
 PARAMETER_NAMES = {f"{pair}.{quantity}" for pair in PAIRS for quantity in BOND_FIELDS}
-# Run-level parameters that may also be factors: λ of every pair at once.
-RUN_FACTORS = {"bond_radius_ratio"}
+# Run-level parameters that may also be factors: λ of every pair at once, the particles'
+# Coulomb friction coefficient.
+RUN_FACTORS = {"bond_radius_ratio", "particle_friction"}
 
 
 def dem_name(factor: str) -> str:
@@ -49,6 +50,15 @@ def dem_name(factor: str) -> str:
             return name
     raise InvalidSpecError(f"factor {factor}", "is neither a bond parameter "
                            "(e.g. core_core.normal_stiffness) nor an effect parameter")
+
+
+def run_parameter_name(factor: str) -> str:
+    """The dem_core name of a factor, or the factor itself when it names nothing of
+    dem_core (a run-level parameter, or a stand-in simulator's own factor)."""
+    try:
+        return dem_name(factor)
+    except InvalidSpecError:
+        return factor
 
 
 def _fields(cls, values: dict, where: str) -> dict:
@@ -84,6 +94,20 @@ def run_spec(request: SimulationRequest) -> RunSpec:
                                      seed=request.seed),
         rig=dataclasses.replace(base.rig, **_fields(RigSpec, rig, "rig")),
         **overrides)
+
+
+def parameter_value(study: dict, actual: dict, name: str) -> float:
+    """The value of the model parameter ``name`` (``pair.field``, a factor's name or a
+    run-level one such as ``particle_friction``) in a run of ``study`` at ``actual``:
+    the value given, else dem_core's default (the seed's bonds, skin–core from skin–skin),
+    before any moisture scaling."""
+    spec = run_spec(SimulationRequest(0, 1, {}, actual, 0, study))
+    if name in RUN_FACTORS:
+        return float(getattr(spec, name))
+    pair, _, quantity = dem_name(name).partition(".")
+    unscaled = dataclasses.replace(spec.effects, moisture=Effects().moisture)
+    sets = bond_sets(spec.parameters, unscaled, spec.bond_radius_ratio)
+    return float(getattr(sets[pair], quantity))
 
 
 def simulate(request: SimulationRequest, progress) -> SimulationOutput:

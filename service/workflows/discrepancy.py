@@ -3,31 +3,31 @@
 Stages (a campaign with ``settings["workflow"] == "discrepancy"``):
 
 1. ``signatures``: the calibrated model at every measured condition (and at the
-   unmeasured ``extra_conditions``), once as it is and once per parameter of every candidate
-   effect at its probe value (coded 0, the middle of its physical range).  Then
-   :mod:`doe.discrepancy` compares the model with the measurements (residuals, Holm),
-   fits each candidate's signature to the residual pattern and ranks the candidates; when
-   two cannot be told apart it says which extra measurement would separate them.  Else the
-   best one is to be tested (:func:`to_test`).  A null finding ends the workflow here.
-2. ``calibration``: a design over the tested effect's coded parameters (five levels for one,
-   a face-centred central composite for two or more, with any re-tuned bond parameters);
-   quadratic surfaces of every prediction, fitted to the measurements by bounded least
-   squares, with Gauss–Newton intervals.
-3. ``verification``: the model with the effect at its calibrated value at every measured
-   condition: the residuals after, how much the weighted RMS gap shrank against its noise
-   floor, and the final finding (:func:`tested`): the effect named, or the disagreement
-   not explained.
+   unmeasured ``extra_conditions``), once as it is and once per parameter of every
+   candidate at its probe value.  Then :mod:`doe.discrepancy` compares the model with the
+   measurements (residuals, Holm), fits each candidate's signature to the residual pattern
+   and ranks the candidates; when two cannot be told apart it says which extra measurement
+   would separate them.  Else the candidates to test are queued (:func:`test_queue`).  A
+   null finding ends the workflow here.
+2. ``calibration``: a design over the tested candidate's coded parameters (five levels for
+   one, a face-centred central composite for two or more, with any re-tuned bond
+   parameters); quadratic surfaces of every prediction, fitted to the measurements by
+   bounded least squares, with Gauss–Newton intervals.
+3. ``verification``: the model with the candidate at its calibrated value at every
+   measured condition: the residuals after and how much the weighted RMS gap shrank
+   against its noise floor.  A candidate that does not explain the disagreement
+   (:func:`confirms`) is followed by the next in the queue (stages ``calibration-2``,
+   ``verification-2``, …); then the final finding (:func:`tested`): the candidate named,
+   or the disagreement not explained.
 
-Parameters are coded per candidate: −1 is the effect switched off, +1 the far end of its
-physical range, linear in the parameter or, for the Weibull modulus m, in 1/m (so that
-m → ∞, no scatter, is the "off" end; dem_core writes it m = 0).
+The candidates, physical effects and the model's own parameters, and their coding are in
+:mod:`service.workflows.discrepancy_catalogue`.
 """
 
 from __future__ import annotations
 
 import math
 from collections import defaultdict
-from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -37,6 +37,7 @@ from doe.designs import central_composite, default_factor_names
 from doe.discrepancy import (
     fit_parameters,
     pooled_cv,
+    pooled_packing_cv,
     rank_candidates,
     residual_table,
     separating_measurements,
@@ -45,6 +46,12 @@ from doe.discrepancy import (
 from doe.errors import DoeError
 from service.workflows.calibration import specimen_seeds
 from service.workflows.design_factory import runs_of_points
+from service.workflows.discrepancy_catalogue import (
+    DEFAULT_PARAMETERS,
+    EFFECTS,
+    candidates_of,
+    find_parameter,
+)
 from service.workflows.driver import StageOutcome
 from storage.studies import DesignSpec
 
@@ -58,71 +65,6 @@ class DiscrepancyError(DoeError):
     """The discrepancy analysis cannot go on; the message names the field or the reason."""
 
 
-@dataclass(frozen=True)
-class EffectParameter:
-    """One parameter of a candidate effect: its "off" value and the end of its range.
-
-    ``targets`` are the dem_core effect parameters it sets (default: ``name`` itself); one
-    catalogue parameter may set several to the same value.
-    """
-
-    name: str
-    off: float
-    limit: float
-    reciprocal: bool = False
-    targets: tuple[str, ...] = ()
-
-    @property
-    def dem_names(self) -> tuple[str, ...]:
-        """The dem_core effect parameters this one sets."""
-        return self.targets or (self.name,)
-
-    def _u(self, value: float) -> float:
-        return (0.0 if value == 0 else 1.0 / value) if self.reciprocal else value
-
-    def to_actual(self, coded: float) -> float:
-        """The dem_core value at coded level ``coded`` (−1 off, +1 the range's end)."""
-        u_off, u_limit = self._u(self.off), self._u(self.limit)
-        u = u_off + (coded + 1.0) / 2.0 * (u_limit - u_off)
-        return self._u(u) if self.reciprocal else u
-
-    def to_coded(self, value: float) -> float:
-        """The coded level of a dem_core value."""
-        u_off, u_limit = self._u(self.off), self._u(self.limit)
-        return 2.0 * (self._u(value) - u_off) / (u_limit - u_off) - 1.0
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """A physical effect dem_core can switch on, with its one or two parameters."""
-
-    name: str
-    description: str
-    parameters: tuple[EffectParameter, ...]
-
-
-CATALOGUE = {c.name: c for c in (
-    Candidate("interface", "distinct skin–core interface bonds (stiffness and strength as "
-              "multiples of the skin–skin bonds)",
-              (EffectParameter("interface.stiffness_ratio", 1.0, 0.1),
-               EffectParameter("interface.strength_ratio", 1.0, 0.1))),
-    Candidate("viscous_damping", "rate-dependent viscous bond damping (normal and shear "
-              "dashpots with one damping ratio ζ)",
-              (EffectParameter("viscous_damping.ratio", 0.0, 4.0,
-                               targets=("viscous_damping.normal_ratio",
-                                        "viscous_damping.shear_ratio")),)),
-    Candidate("strength_scatter", "Weibull scatter of bond strengths (modulus m; coded in "
-              "1/m, off = no scatter, +1 = m 2)",
-              (EffectParameter("strength_scatter.weibull_modulus", 0.0, 2.0,
-                               reciprocal=True),)),
-    Candidate("moisture", "moisture-dependent softening of bond stiffness and strength "
-              "(per percent moisture content above the calibration's)",
-              (EffectParameter("moisture.softening_per_percent", 0.0, 0.04),)),
-    Candidate("rolling", "rolling resistance of the particle contacts (coefficient μ_r)",
-              (EffectParameter("rolling.friction", 0.0, 1.0),)),
-)}
-
-
 def discrepancy_settings(body: dict, study: dict, model_parameters: dict[str, float]) -> dict:
     """Validated, complete settings of a new discrepancy analysis (JSON-ready).
 
@@ -133,21 +75,25 @@ def discrepancy_settings(body: dict, study: dict, model_parameters: dict[str, fl
     missing = sorted(names - set(model_parameters))
     if missing:
         raise DiscrepancyError(f"model.parameters: no value for {', '.join(missing)}")
-    candidates = list(dict.fromkeys(body.get("candidates") or CATALOGUE))
-    unknown = [c for c in candidates if c not in CATALOGUE]
-    if unknown:
-        raise DiscrepancyError(f"candidates: unknown {unknown}; the catalogue has "
-                               f"{sorted(CATALOGUE)}")
-    add = body.get("add", "auto")
-    if add not in ("auto", "none", *candidates):
-        raise DiscrepancyError(f"add: {add!r} is neither 'auto', 'none' nor a candidate")
     retune = list(dict.fromkeys(body.get("retune") or []))
     bad = [r for r in retune if r not in names]
     if bad:
         raise DiscrepancyError(f"retune: {bad} are not factors of study {study['id']}")
+    asked = list(dict.fromkeys(body.get("candidates") or []))
+    parameters = model_parameter_candidates(study, model_parameters, retune, asked)
+    candidates = asked or [*EFFECTS, *parameters]
+    unknown = [c for c in candidates if c not in EFFECTS and c not in parameters]
+    if unknown:
+        raise DiscrepancyError(f"candidates: unknown {unknown}; the effects are "
+                               f"{sorted(EFFECTS)} and the model parameters "
+                               f"{sorted(parameters)}")
+    parameters = {n: v for n, v in parameters.items() if n in candidates}
+    add = body.get("add", "auto")
+    if add not in ("auto", "none", *candidates):
+        raise DiscrepancyError(f"add: {add!r} is neither 'auto', 'none' nor a candidate")
     conditions = [*body["measurements"], *(body.get("extra_conditions") or [])]
-    candidate_names = {n for c in candidates for p in CATALOGUE[c].parameters
-                       for n in p.dem_names}
+    candidate_names = {n for c in candidates if c in EFFECTS
+                       for p in EFFECTS[c].parameters for n in p.dem_names}
     seen = set()
     for index, condition in enumerate(conditions):
         if condition["name"] in seen:
@@ -174,14 +120,55 @@ def discrepancy_settings(body: dict, study: dict, model_parameters: dict[str, fl
     if exact:
         raise DiscrepancyError(f"features: the replicates of {exact[0]} do not differ at "
                                "all, so they give no measurement error")
-    moving = [p.name for c in candidates for p in CATALOGUE[c].parameters] + list(retune)
+    catalogue = candidates_of({"parameter_candidates": parameters})
+    moving = [p.name for c in candidates for p in catalogue[c].parameters] + list(retune)
     return jsonable({**body, "workflow": "discrepancy", "candidates": candidates,
+                     "parameter_candidates": parameters,
                      "add": add, "retune": list(retune), "features": list(features),
                      "measurements": measurements,
                      "extra_conditions": body.get("extra_conditions") or [],
                      "model_parameters": {n: float(v) for n, v in model_parameters.items()
                                           if n in names},
                      "moving": moving})
+
+
+def model_parameter_candidates(study: dict, model_parameters: dict[str, float],
+                               retune: list[str], asked: list[str]) -> dict[str, dict]:
+    """The model's own parameters an analysis may test, name → {"target", "value"}: the
+    study's factors that are not effect parameters or re-tuned, the bond radius ratios and
+    the particle friction, and any other bond parameter (``pair.field``) in ``asked``.
+
+    A factor is tested at its calibrated value; any other parameter at the value the
+    model's runs use (:func:`service.runner.dem_simulator.parameter_value`).
+    """
+    from service.runner.dem_simulator import (
+        EFFECT_NAMES,
+        PARAMETER_NAMES,
+        RUN_FACTORS,
+        parameter_value,
+        run_parameter_name,
+    )
+
+    clash = sorted(set(asked) & set(retune))
+    if clash:
+        raise DiscrepancyError(f"candidates: {clash[0]} is re-tuned (retune) as well; a "
+                               "re-tuned factor cannot also be a candidate")
+    factors = [f["name"] for f in study["factors"]]
+    by_run_name = {run_parameter_name(n): n for n in factors}
+    out = {n: {"target": n, "value": float(model_parameters[n])} for n in factors
+           if n not in retune and run_parameter_name(n) not in EFFECT_NAMES}
+    known = {run_parameter_name(n) for n in factors}
+    resolvable = {n: v for n, v in model_parameters.items()
+                  if run_parameter_name(n) in PARAMETER_NAMES | EFFECT_NAMES | RUN_FACTORS}
+    extra = [*DEFAULT_PARAMETERS,
+             *(a for a in asked if a not in EFFECTS and a not in out and a not in by_run_name)]
+    for name in dict.fromkeys(extra):
+        run_name = run_parameter_name(name)
+        if run_name in known or run_name not in PARAMETER_NAMES | RUN_FACTORS:
+            continue
+        out[name] = {"target": name,
+                     "value": parameter_value(study, resolvable, name)}
+    return out
 
 
 def check_condition(condition: dict, where: str, candidate_names: set[str]) -> None:
@@ -241,13 +228,11 @@ def measured_replicates(measurement: dict, where: str) -> list[dict]:
     return replicates
 
 
-def _parameter(name: str) -> EffectParameter:
-    return next(p for c in CATALOGUE.values() for p in c.parameters if p.name == name)
-
-
 def baseline(settings: dict) -> dict[str, float]:
-    """Coded levels of the calibrated model: every effect off, re-tuned factors at 0."""
-    return {n: (0.0 if n in settings["retune"] else -1.0) for n in settings["moving"]}
+    """Coded levels of the calibrated model: every effect off, its parameters and
+    re-tuned factors at their calibrated values (coded 0)."""
+    return {n: (0.0 if n in settings["retune"] else find_parameter(settings, n).baseline)
+            for n in settings["moving"]}
 
 
 def actual_values(settings: dict, coded: dict[str, float]) -> dict[str, float]:
@@ -259,7 +244,7 @@ def actual_values(settings: dict, coded: dict[str, float]) -> dict[str, float]:
         if name in settings["retune"]:
             actual[name] = model[name] * (1.0 + fraction * level)
             continue
-        parameter = _parameter(name)
+        parameter = find_parameter(settings, name)
         for target in parameter.dem_names:
             actual[target] = parameter.to_actual(level)
     return actual
@@ -333,14 +318,30 @@ def _replicates(settings: dict) -> dict[tuple[str, str], list[float]]:
             if any(f in r for r in m["replicates"])}
 
 
+def _test_of(settings: dict) -> dict[str, str]:
+    """Each measured condition's test (its rig kind): the group whose packing scatter is
+    pooled."""
+    return {m["name"]: (m.get("rig") or {}).get("kind", "the study's rig")
+            for m in settings["measurements"]}
+
+
 def _residuals(settings: dict, evaluation: dict) -> pd.DataFrame:
-    predicted = {(c, f): tuple(evaluation["predictions"][c][f])
-                 for c, f in _points_measured(settings)}
+    """The residuals of one evaluation: its prediction's error is the between-packing
+    scatter of its own packings, pooled per test and feature, over √N."""
+    points = _points_measured(settings)
+    tests = _test_of(settings)
+    stored = {(c, f): evaluation["predictions"][c][f] for c, f in points}
+    spread = pooled_packing_cv({k: (m, se * math.sqrt(n), n) for k, (m, se, n)
+                                in stored.items()}, tests)
+    predicted = {}
+    for (c, f), (mean, _, n) in stored.items():
+        cv, df = spread[(tests[c], f)]
+        predicted[(c, f)] = (mean, cv * abs(mean) / math.sqrt(n), df)
     return residual_table(_replicates(settings), predicted, settings["alpha"])
 
 
 def _probe(settings: dict, parameter: str) -> dict[str, float]:
-    return {**baseline(settings), parameter: 0.0}
+    return {**baseline(settings), parameter: find_parameter(settings, parameter).probe}
 
 
 def _change(evaluations: dict, settings: dict, parameter: str,
@@ -357,16 +358,19 @@ def analyse(settings: dict, evaluations: dict) -> dict:
     cv = pooled_cv(_replicates(settings))
     df_error = min(df for df in (cv[f][1] for f in settings["features"] if f in cv) if df)
     signatures, changes = {}, {}
+    catalogue = candidates_of(settings)
     for name in settings["candidates"]:
-        parameters = [p.name for p in CATALOGUE[name].parameters]
-        columns = np.column_stack([_change(evaluations, settings, p, points)
+        parameters = catalogue[name].parameters
+        columns = np.column_stack([_change(evaluations, settings, p.name, points)
                                    for p in parameters])
-        changes[name] = {p: columns[:, j].tolist() for j, p in enumerate(parameters)}
-        # β = 1 is the probe (coded 0): the range −1…+1 is β ∈ [0, 2]
-        signatures[name] = (columns, [[0.0, 2.0]] * len(parameters), parameters)
-    ranking = rank_candidates(table["residual"], table["residual_se"], signatures, df_error,
-                              settings["alpha"], point_df=table["df"])
+        changes[name] = {p.name: columns[:, j].tolist() for j, p in enumerate(parameters)}
+        # β = 1 is the probe; β's bounds keep each parameter within coded −1…+1
+        signatures[name] = (columns, [list(p.beta_bounds) for p in parameters],
+                            [p.name for p in parameters])
     significant = int(table["significant"].sum())
+    ranking = rank_candidates(table["residual"], table["residual_se"], signatures, df_error,
+                              settings["alpha"], point_df=table["df"],
+                              points_disagree=significant > 0)
     out = {"residuals": records(table), "significant": significant, "points": len(table),
            "weighted_rms": weighted_rms(table["residual"], table["residual_se"]),
            "pooled_cv": {f: {"cv": v, "df": d} for f, (v, d) in cv.items()},
@@ -377,6 +381,11 @@ def analyse(settings: dict, evaluations: dict) -> dict:
     if ranking.indistinguishable:
         out["separating"] = _separating(settings, evaluations, ranking, cv)
     out["explained"] = bool(ranking.named or ranking.indistinguishable)
+    if ranking.named:
+        fit = out["fits"][ranking.named]
+        parameter = candidates_of(settings)[ranking.named].parameters[0]
+        level = parameter.baseline + fit["beta"][0] * (parameter.probe - parameter.baseline)
+        out["parameter_change"] = parameter_change(settings, ranking.named, level)
     if significant:
         out["pattern"] = residual_pattern(table, settings)
         out["would_help"] = unmeasured_where_it_disagrees(settings, evaluations, table)
@@ -385,16 +394,37 @@ def analyse(settings: dict, evaluations: dict) -> dict:
     return out
 
 
-def to_test(found: dict, add: str) -> str | None:
-    """The effect the workflow adds and calibrates to test whether it explains the
-    disagreement: with ``add: auto`` the one the signatures name, else the best partial
-    candidate; none when candidates cannot be told apart or none is significant."""
-    if add == "auto":
-        return found["named"] or found["partial"]
-    return None if add == "none" else add
+def test_queue(found: dict, settings: dict) -> list[str]:
+    """The candidates the workflow adds and calibrates in turn, until one explains the
+    disagreement: with ``add: auto`` the one the signatures name (else the best partial
+    one), then the other significant candidates by AIC, ``max_tested`` in all; none when
+    candidates cannot be told apart or none is significant.  ``add: NAME`` tests NAME."""
+    add = settings["add"]
+    if add != "auto":
+        return [] if add == "none" else [add]
+    first = found["named"] or found["partial"]
+    if not first:
+        return []
+    significant = [r["name"] for r in found["ranking"] if r["p_adjusted"] < settings["alpha"]]
+    return list(dict.fromkeys([first, *significant]))[:settings.get("max_tested", 1)]
+
+
+def stage_name(kind: str, test: int) -> str:
+    """The stage of the ``test``-th candidate's ``kind`` ("calibration", "verification"):
+    ``calibration`` for the first, ``calibration-2`` for the second, …"""
+    return kind if test == 1 else f"{kind}-{test}"
 
 
 REMOVABLE_SHARE = 0.7
+
+
+def parameter_change(settings: dict, name: str, coded: float) -> float | None:
+    """How far a model-parameter candidate at ``coded`` lies from its calibrated value,
+    relative (−0.15: 15 % below); None for an effect."""
+    candidate = candidates_of(settings)[name]
+    if candidate.kind != "parameter":
+        return None
+    return candidate.parameters[0].to_actual(coded) / candidate.value - 1.0
 
 
 def noise_floor(residual_se) -> float:
@@ -404,41 +434,75 @@ def noise_floor(residual_se) -> float:
     return float(np.sqrt(len(w) / np.sum(w)))
 
 
-def tested(found: dict, after: dict, settings: dict) -> dict:
-    """The finding once the added effect has been calibrated: it is named when, at its
-    calibrated value, no point disagrees any more, or it removes at least 70 % of the
-    removable gap (the gap above the noise floor); otherwise the disagreement is not
-    explained, and the added effect is the best partial candidate, with what it removed."""
-    added, share = found["added"], after["removable_share"]
-    confirmed = after["significant"] == 0 or (share is not None and share >= REMOVABLE_SHARE)
-    out = {**found, "named": added if confirmed else None, "partial": None if confirmed
-           else added, "explained": confirmed, "tested": added}
+def confirms(after: dict) -> bool:
+    """Whether a calibrated candidate explains the disagreement: no point disagrees any
+    more, or at least 70 % of the removable gap (above the noise floor) is removed."""
+    share = after["removable_share"]
+    return after["significant"] == 0 or (share is not None and share >= REMOVABLE_SHARE)
+
+
+def tested(found: dict, tests: list[dict], settings: dict) -> dict:
+    """The finding once the candidates have been calibrated in turn (``tests``: each
+    {"candidate", "calibration", "after"}): the first that :func:`confirms` is named;
+    otherwise the disagreement is not explained, and the one that removed the largest
+    share of the removable gap is the best partial candidate."""
+    chosen = next((t for t in tests if confirms(t["after"])), None)
+    best = chosen or max(tests, key=lambda t: t["after"]["removable_share"] or -math.inf)
+    added = best["candidate"]
+    summary = [{"candidate": t["candidate"], "weighted_rms": t["after"]["weighted_rms"],
+                "noise_floor": t["after"]["noise_floor"],
+                "removable_share": t["after"]["removable_share"],
+                "significant": t["after"]["significant"],
+                "parameter_change": parameter_change(settings, t["candidate"],
+                                                     t["calibration"]["coded"].get(
+                                                         t["candidate"], 0.0))}
+               for t in tests]
+    out = {**found, "named": added if chosen else None, "partial": None if chosen
+           else added, "explained": chosen is not None, "tested": added, "tests": summary,
+           "parameter_change": next(t["parameter_change"] for t in summary
+                                    if t["candidate"] == added)}
     out["headline"] = headline(out)
-    left = (f"adding {added} and calibrating it, the weighted RMS gap went from "
-            f"{100 * found['weighted_rms']:.2f} % to {100 * after['weighted_rms']:.2f} % "
-            f"(noise floor {100 * after['noise_floor']:.2f} %"
-            + (f", {100 * share:.0f} % of the removable gap removed" if share is not None
-               else "") + f") and {after['significant']} of {found['points']} points still "
-            "disagree")
+    left = "; ".join(
+        f"{_adding(settings, t['candidate'])}, the weighted RMS gap went from "
+        f"{100 * found['weighted_rms']:.2f} % to {100 * t['weighted_rms']:.2f} % "
+        f"(noise floor {100 * t['noise_floor']:.2f} %"
+        + (f", {100 * t['removable_share']:.0f} % of the removable gap removed"
+           if t["removable_share"] is not None else "")
+        + f") and {t['significant']} of {found['points']} points still disagree"
+        for t in (summary if not chosen else [s for s in summary if s["candidate"] == added]))
     evidence = _evidence(out, settings)
-    out["finding"] = (f"{out['headline']}: {left}. {evidence}" if confirmed else
-                      f"{out['headline']}. {added}, the best candidate, is only partial: "
-                      f"{left} (at least {100 * REMOVABLE_SHARE:.0f} % of the removable gap "
-                      f"removed, or no point left disagreeing, would have named it). "
-                      f"{evidence}")
+    rule = (f"at least {100 * REMOVABLE_SHARE:.0f} % of the removable gap removed, or no "
+            "point left disagreeing, would have named")
+    if chosen:
+        out["finding"] = f"{out['headline']}: {left}. {evidence}"
+    elif len(tests) == 1:
+        out["finding"] = (f"{out['headline']}. {added}, the best candidate, is only "
+                          f"partial: {left} ({rule} it). {evidence}")
+    else:
+        out["finding"] = (f"{out['headline']}. None of the {len(tests)} candidates tested "
+                          f"is more than partial: {left} ({rule} one); {added} came "
+                          f"closest. {evidence}")
     return out
+
+
+def _adding(settings: dict, name: str) -> str:
+    """How a candidate is tested, in words: an effect is added, a parameter re-calibrated."""
+    if candidates_of(settings)[name].kind == "parameter":
+        return f"re-calibrating the model's {name}"
+    return f"adding {name} and calibrating it"
 
 
 def headline(out: dict) -> str:
     """The finding's first line: what the analysis can say, in a few words."""
     if out.get("added") and not out.get("tested"):
-        return (f"testing: {out['added']} is added and calibrated to see whether it "
-                "explains the disagreement")
-    if out["named"] and out.get("tested"):
-        return (f"named: {out['named']} is the most likely missing effect, confirmed by "
-                "adding and calibrating it")
+        return (f"testing: {out['added']} is calibrated to see whether it explains the "
+                "disagreement")
     if out["named"]:
-        return f"named: {out['named']} is the most likely missing effect"
+        change = out.get("parameter_change")
+        what = (f"{out['named']} is the most likely missing effect" if change is None else
+                f"the model's parameter {out['named']} is off, by about {100 * change:+.0f} %")
+        how = ("re-calibrating" if change is not None else "adding and calibrating")
+        return f"named: {what}" + (f", confirmed by {how} it" if out.get("tested") else "")
     if out["indistinguishable"]:
         return (f"indistinguishable: {' and '.join(out['indistinguishable'])} each explain "
                 "the disagreement; these data cannot tell them apart")
@@ -488,7 +552,7 @@ def _separating(settings: dict, evaluations: dict, ranking, cv) -> list[dict]:
     patterns = {}
     for name in ranking.indistinguishable:
         columns = np.column_stack([_change(evaluations, settings, p.name, others)
-                                   for p in CATALOGUE[name].parameters])
+                                   for p in candidates_of(settings)[name].parameters])
         patterns[name] = columns @ np.array(fits[name].beta)
     return records(separating_measurements(others, patterns, se).head(5))
 
@@ -532,13 +596,14 @@ def _evidence(out: dict, settings: dict) -> str:
                   "a test in another rig or condition, or another candidate, is needed")
         return f"{where}: {pattern}; {out['verdict']}. {advice[0].upper()}{advice[1:]}"
     return (f"Every measured value lies within measurement error of the model (Holm, "
-            f"α = {settings['alpha']}) and {out['verdict']}; no effect is named")
+            f"α = {settings['alpha']}): {out['verdict']}")
 
 
 def _calibration_points(settings: dict, effect: str, centre: dict | None = None,
                         half_width: float = 1.0) -> tuple[list[str], list[dict]]:
     """The calibration design's points: ``half_width`` around ``centre`` (coded), clipped."""
-    names = [p.name for p in CATALOGUE[effect].parameters] + list(settings["retune"])
+    names = [p.name for p in candidates_of(settings)[effect].parameters] + list(
+        settings["retune"])
     if len(names) == 1:
         unit = np.array(SINGLE_PARAMETER_LEVELS).reshape(-1, 1)
     else:
@@ -590,7 +655,7 @@ def fit_effect(settings: dict, evaluations: dict, effect: str, centre: dict | No
         def actual(level: float, name=name) -> float:
             if name in settings["retune"]:
                 return actual_values(settings, {**full, name: level})[name]
-            parameter = _parameter(name)
+            parameter = find_parameter(settings, name)
             if parameter.reciprocal and level <= -1.0 + 1e-12:
                 return math.inf  # 1/m = 0: no scatter (reported as null, unbounded)
             return parameter.to_actual(level)
@@ -619,7 +684,8 @@ class Discrepancy:
             return _designs(study, settings, conditions + settings["extra_conditions"],
                             points, stage)
         outputs = campaign["outputs"]
-        if stage == "calibration":
+        kind = stage.partition("-")[0]
+        if kind == "calibration":
             done = {e["key"] for e in outputs["evaluations"]}
             _, points = _calibration_points(settings, outputs["discrepancy"]["added"])
             return _designs(study, settings, conditions,
@@ -627,8 +693,8 @@ class Discrepancy:
         return _designs(study, settings, conditions, [outputs["calibration"]["coded"]],
                         stage)
 
-    def _calibrate(self, study: dict, settings: dict, campaign: dict, evaluations: dict,
-                   outputs: dict) -> StageOutcome:
+    def _calibrate(self, stage: str, study: dict, settings: dict, campaign: dict,
+                   evaluations: dict, outputs: dict) -> StageOutcome:
         """Fit this round; refine around its optimum while refinements are left.
 
         Round r fits the region of half-width 2^−r around the previous optimum, with a
@@ -648,8 +714,8 @@ class Discrepancy:
             new = [p for p in points if _key(settings, p) not in done]
             if new:
                 return StageOutcome(outputs, more_designs=_designs(
-                    study, settings, settings["measurements"], new, "calibration"))
-        return StageOutcome(outputs, "verification")
+                    study, settings, settings["measurements"], new, stage))
+        return StageOutcome(outputs, stage.replace("calibration", "verification"))
 
     def finish(self, stage: str, study: dict, settings: dict, campaign: dict,
                runs_by_design: dict[int, list[dict]], designs: dict[int, dict]
@@ -665,28 +731,46 @@ class Discrepancy:
         outputs = {"evaluations": list(evaluations.values())}
         if stage == "signatures":
             found = analyse(settings, evaluations)
-            add = settings["add"]
-            found["added"] = to_test(found, add)
+            found["queue"] = test_queue(found, settings)
+            found["added"] = found["queue"][0] if found["queue"] else None
             if found["added"]:
                 found["signatures_named"], found["named"] = found["named"], None
                 found["headline"] = headline(found)
                 found["finding"] = _finding(found, settings)
             outputs["discrepancy"] = found
             return StageOutcome(outputs, "calibration" if found["added"] else None)
-        if stage == "calibration":
-            return self._calibrate(study, settings, campaign, evaluations, outputs)
-        after = _residuals(settings, evaluations[_key(settings,
-                                                      campaign["outputs"]["calibration"]
-                                                      ["coded"])])
-        before = campaign["outputs"]["discrepancy"]["weighted_rms"]
-        gap = weighted_rms(after["residual"], after["residual_se"])
+        if stage.startswith("calibration"):
+            return self._calibrate(stage, study, settings, campaign, evaluations, outputs)
+        return self._verify(settings, campaign, evaluations, outputs)
+
+    def _verify(self, settings: dict, campaign: dict, evaluations: dict, outputs: dict
+                ) -> StageOutcome:
+        """The residuals at the tested candidate's calibrated value; the next candidate
+        is tested unless this one explains the disagreement or none is left."""
+        calibration = campaign["outputs"]["calibration"]
+        after = _residuals(settings, evaluations[_key(settings, calibration["coded"])])
         found = campaign["outputs"]["discrepancy"]
+        before = found["weighted_rms"]
+        gap = weighted_rms(after["residual"], after["residual_se"])
         floor = noise_floor(after["residual_se"])
-        outputs["after"] = {"residuals": records(after), "weighted_rms": gap,
-                            "significant": int(after["significant"].sum()),
-                            "gap_reduction": 1.0 - gap / before if before else 0.0,
-                            "noise_floor": floor,
-                            "removable_share": (before - gap) / (before - floor)
-                            if before > floor else None}
-        outputs["discrepancy"] = tested(found, outputs["after"], settings)
+        result = {"residuals": records(after), "weighted_rms": gap,
+                  "significant": int(after["significant"].sum()),
+                  "gap_reduction": 1.0 - gap / before if before else 0.0,
+                  "noise_floor": floor,
+                  "removable_share": (before - gap) / (before - floor)
+                  if before > floor else None}
+        tests = [*campaign["outputs"].get("tests", []),
+                 {"candidate": found["added"], "calibration": calibration, "after": result}]
+        queue = found.get("queue") or [found["added"]]
+        outputs["tests"] = tests
+        if not confirms(result) and len(tests) < len(queue):
+            following = {**found, "added": queue[len(tests)]}
+            following["headline"] = headline(following)
+            following["finding"] = _finding(following, settings)
+            outputs |= {"discrepancy": following, "calibration_rounds": [], "after": result}
+            return StageOutcome(outputs, stage_name("calibration", len(tests) + 1))
+        final = tested(found, tests, settings)
+        chosen = next(t for t in tests if t["candidate"] == final["tested"])
+        outputs |= {"discrepancy": final, "after": chosen["after"],
+                    "calibration": chosen["calibration"]}
         return StageOutcome(outputs)

@@ -10,6 +10,7 @@ from doe.discrepancy import (
     fit_signature,
     holm,
     pooled_cv,
+    pooled_packing_cv,
     rank_candidates,
     residual_table,
     separating_measurements,
@@ -46,7 +47,7 @@ def test_residuals_have_t_tests_and_holm_adjusted_p_values():
     replicates = {("c1", "f"): [100.0, 104.0, 96.0, 102.0, 98.0],
                   ("c2", "f"): [110.0, 114.0, 106.0, 112.0, 108.0],
                   ("c3", "f"): [95.0, 99.0, 91.0, 97.0, 93.0]}
-    predicted = {key: (100.0, 0.0, 1) for key in replicates}
+    predicted = {key: (100.0, 0.0, 0) for key in replicates}
     table = residual_table(replicates, predicted)
     cv, df = pooled_cv(replicates)["f"]
     row = table.set_index("condition").loc["c2"]
@@ -65,16 +66,27 @@ def test_residuals_have_t_tests_and_holm_adjusted_p_values():
 
 def test_a_model_error_enters_with_welch_degrees_of_freedom():
     replicates = {("c", "f"): [10.0, 11.0, 9.0]}
-    table = residual_table(replicates, {("c", "f"): (10.0, 0.5, 4)})
+    table = residual_table(replicates, {("c", "f"): (10.0, 0.5, 3)})
     se_meas = 0.1 * 10 / np.sqrt(3)
     assert table["residual_se"][0] == pytest.approx(np.hypot(se_meas, 0.5) / 10)
     welch = (se_meas**2 + 0.25) ** 2 / (se_meas**4 / 2 + 0.5**4 / 3)
     assert table["df"][0] == pytest.approx(welch)
 
 
+def test_the_packing_scatter_is_pooled_per_test_and_feature():
+    # two tension conditions (4 packings each) pool; bending (1 packing) adds nothing
+    spread = {("tension", "f"): (100.0, 10.0, 4), ("tension-fast", "f"): (200.0, 40.0, 4),
+              ("bending", "f"): (50.0, 0.0, 1)}
+    groups = {"tension": "tension", "tension-fast": "tension", "bending": "bending"}
+    pooled = pooled_packing_cv(spread, groups)
+    assert pooled[("tension", "f")] == (pytest.approx(np.sqrt((3 * 0.1**2 + 3 * 0.2**2) / 6)),
+                                        6)
+    assert pooled[("bending", "f")] == (0.0, 0)
+
+
 def test_a_feature_without_replicates_is_refused_naming_it():
     with pytest.raises(DoeError, match="feature f: needs replicates"):
-        residual_table({("c", "f"): [1.0]}, {("c", "f"): (1.0, 0.0, 1)})
+        residual_table({("c", "f"): [1.0]}, {("c", "f"): (1.0, 0.0, 0)})
 
 
 def test_the_unbounded_signature_fit_is_weighted_least_squares():
@@ -104,7 +116,7 @@ def _null_data(rng, n_conditions=8, replicates=5, cv=0.03):
     truth = rng.uniform(100, 1000, size=(n_conditions, 4))
     data = {(f"c{i}", f"f{j}"): truth[i, j] * (1 + cv * rng.standard_normal(replicates))
             for i in range(n_conditions) for j in range(4)}
-    predicted = {(f"c{i}", f"f{j}"): (truth[i, j], 0.0, 1)
+    predicted = {(f"c{i}", f"f{j}"): (truth[i, j], 0.0, 0)
                  for i in range(n_conditions) for j in range(4)}
     return data, predicted
 
@@ -137,6 +149,11 @@ def test_a_hidden_pattern_is_named_and_a_copy_of_it_is_indistinguishable():
     ranking = rank_candidates(table["residual"], table["residual_se"], candidates, 32)
     assert ranking.named == "a"
     assert ranking.fits[0].beta[0] == pytest.approx(0.8, abs=0.1)
+    # with no point disagreeing on its own, a joint pattern names nothing
+    gated = rank_candidates(table["residual"], table["residual_se"], candidates, 32,
+                            points_disagree=False)
+    assert gated.named is None and gated.partial is None and not gated.indistinguishable
+    assert gated.verdict.startswith("no point disagrees beyond its error")
     candidates["a_again"] = (1.5 * s_a, [[0, 2]], None)
     ranking = rank_candidates(table["residual"], table["residual_se"], candidates, 32)
     assert ranking.named is None

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from service.cli.main import main
-from service.workflows.discrepancy import CATALOGUE, EffectParameter
+from service.workflows.discrepancy_catalogue import EFFECTS, EffectParameter, parameter_candidate
 from tests.service.server import start_server
 from tests.service.workflows.test_calibration import stop, wait_campaign
 
@@ -38,8 +38,11 @@ def measured(hidden: dict, seed: int = 0, cv: float = 0.02) -> list[dict]:
     for condition in CONDITIONS:
         study = {"rig": condition["rig"],
                  "material": {"effects": condition.get("effects", {})}}
-        truth = discrepancy_surface(SimulationRequest(0, 1, {}, {"A": 1e11, **hidden}, 0,
-                                                      study), lambda f: None).responses
+        # the population's mean: the stand-in's packings (seed mod 5) average out
+        outputs = [discrepancy_surface(SimulationRequest(0, 1, {}, {"A": 1e11, **hidden},
+                                                         seed, study), lambda f: None)
+                   for seed in range(5)]
+        truth = {k: np.mean([o.responses[k] for o in outputs]) for k in outputs[0].responses}
         rows = [{k: v * (1 + cv * rng.standard_normal()) for k, v in truth.items()}
                 for _ in range(4)]
         out.append({**condition, "replicates": rows})
@@ -112,7 +115,10 @@ def test_an_effect_outside_the_catalogue_is_not_explained_and_nothing_is_named(s
     assert found["explained"] is False and found["partial"] in {"moisture", "strength_scatter"}
     assert found["tested"] == found["partial"] == campaign["outputs"]["calibration"]["effect"]
     assert found["finding"].startswith("not explained: no candidate explains the disagreement")
-    assert "is only partial" in found["finding"]
+    assert "partial" in found["finding"]
+    assert {t["candidate"] for t in found["tests"]} <= {"moisture", "strength_scatter"}
+    assert not any(t["significant"] == 0 or t["removable_share"] >= 0.7
+                   for t in found["tests"])
     after = campaign["outputs"]["after"]
     assert after["significant"] > 0 and after["removable_share"] < 0.7
     assert after["noise_floor"] < found["weighted_rms"]
@@ -126,6 +132,34 @@ def test_an_effect_outside_the_catalogue_is_not_explained_and_nothing_is_named(s
     assert "Not explained: no candidate explains the disagreement." in page
     assert "Where the unexplained disagreement lies" in page
     assert "of the removable gap was removed" in page
+    assert "The candidates tested, calibrated in turn" in page
+
+
+def test_a_mis_calibrated_model_parameter_is_named_with_how_far_it_is_off(service):
+    """The measured stem's bond scale A is 8 % above the calibrated one (every rig, every
+    feature that scales with it): the model's own parameter A is the candidate named, off
+    by about +8 %, not a physical effect."""
+    base, study_id = service
+    data = measured({}, seed=5)
+    for condition in data:
+        condition["replicates"] = [{k: v * (1.0 if k == "displacement_at_peak_m" else 1.08)
+                                    for k, v in r.items()} for r in condition["replicates"]]
+    body = {"model": {"parameters": {"A": 1e11}}, "measurements": data}
+    created = httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies", json=body)
+    campaign = wait_campaign(base, created.json()["id"], lambda c: c["state"] != "running")
+    assert campaign["state"] == "succeeded", campaign["error"]
+    found = campaign["outputs"]["discrepancy"]
+    assert set(campaign["settings"]["candidates"]) >= {"A", "core_core.radius_ratio",
+                                                       "particle_friction", "moisture"}
+    assert found["named"] == "A", found["finding"]
+    assert found["parameter_change"] == pytest.approx(0.08, abs=0.01)
+    assert found["headline"] == ("named: the model's parameter A is off, by about "
+                                 f"{100 * found['parameter_change']:+.0f} %, confirmed by "
+                                 "re-calibrating it")
+    (row,) = campaign["outputs"]["calibration"]["parameters"]
+    # within three of its 95 % half-widths (one seed; the interval is about ±0.5 %)
+    half_width = (row["ci95_high"] - row["ci95_low"]) / 2
+    assert abs(row["value"] - 1.08e11) < 3 * half_width < 0.03 * 1.08e11
 
 
 def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_path, capsys):
@@ -148,6 +182,7 @@ def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_p
 
 @pytest.mark.parametrize("change, field", [
     ({"candidates": ["gravity"]}, "candidates"),
+    ({"candidates": ["A"], "retune": ["A"]}, "candidates"),
     ({"add": "gravity"}, "add"),
     ({"retune": ["B"]}, "retune"),
     ({"model": {"parameters": {"B": 1.0}}}, "model.parameters"),
@@ -182,7 +217,7 @@ def test_a_bad_analysis_is_refused_naming_the_field_and_nothing_is_written(servi
 
 
 def test_effect_parameters_code_their_range_with_off_at_minus_one():
-    scatter = CATALOGUE["strength_scatter"].parameters[0]
+    scatter = EFFECTS["strength_scatter"].parameters[0]
     assert scatter.to_actual(-1.0) == 0.0          # m = 0: dem_core's "no scatter"
     assert scatter.to_actual(1.0) == pytest.approx(2.0)
     assert scatter.to_actual(0.0) == pytest.approx(4.0)
@@ -190,9 +225,39 @@ def test_effect_parameters_code_their_range_with_off_at_minus_one():
     ratio = EffectParameter("interface.strength_ratio", 1.0, 0.1)
     assert ratio.to_actual(0.0) == pytest.approx(0.55)
     assert math.isclose(ratio.to_coded(ratio.to_actual(0.3)), 0.3)
-    viscous = CATALOGUE["viscous_damping"].parameters[0]
+    viscous = EFFECTS["viscous_damping"].parameters[0]
     assert viscous.dem_names == ("viscous_damping.normal_ratio",
                                  "viscous_damping.shear_ratio")
+
+
+def test_a_model_parameter_is_coded_around_its_calibrated_value():
+    radius = parameter_candidate("core_core.radius_ratio", "core_core.radius_ratio", 0.9)
+    (coded,) = radius.parameters
+    assert (coded.baseline, coded.probe) == (0.0, 0.5)
+    assert coded.to_actual(0.0) == pytest.approx(0.9)
+    assert coded.to_actual(-1.0) == pytest.approx(0.45)
+    assert coded.to_actual(1.0) == pytest.approx(1.35)
+    assert coded.to_actual(0.5) == pytest.approx(0.9 * 1.25)     # the probe: 25 % above
+    assert coded.beta_bounds == (-2.0, 2.0)
+    assert EFFECTS["moisture"].parameters[0].beta_bounds == (0.0, 2.0)
+
+
+def test_the_model_parameters_tested_are_the_factors_radius_ratios_and_friction():
+    from benchmarks.synthetic import MODEL_PARAMETERS
+    from benchmarks.synthetic import STUDY as DEM_STUDY
+    from service.workflows.discrepancy import model_parameter_candidates
+
+    found = model_parameter_candidates(DEM_STUDY, MODEL_PARAMETERS,
+                                       ["skin_skin.shear_stiffness"],
+                                       ["skin_core.critical_normal_stress"])
+    factors = set(MODEL_PARAMETERS) - {"skin_skin.shear_stiffness"}
+    assert set(found) == factors | {"core_core.radius_ratio", "skin_skin.radius_ratio",
+                                    "particle_friction", "skin_core.critical_normal_stress"}
+    assert found["core_core.normal_stiffness"]["value"] == 7.37e11     # calibrated
+    # dem_core's defaults: radius ratio 1, friction 0.5; skin-core as strong as skin-skin
+    assert found["core_core.radius_ratio"]["value"] == 1.0
+    assert found["particle_friction"]["value"] == 0.5
+    assert found["skin_core.critical_normal_stress"]["value"] == 6e7
 
 
 def test_a_measured_curve_is_read_as_the_four_features():

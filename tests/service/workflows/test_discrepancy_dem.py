@@ -6,24 +6,23 @@ are cheap and not quasi-static, which a test of the workflow's statistics does n
 no calibration, demo or benchmark uses them. Every analysis shares one memoising local
 runner, so the calibrated model's runs and the candidates' signatures are simulated once
 for the whole module.
+
+Most tests measure the truth on the model's own packing (``specimens: 1``): the residuals
+then carry no specimen scatter, and the tests check the workflow's logic on effects of
+10–20 %. The fresh-packing test measures every replicate on a packing the model never
+saw, as a laboratory does, with the request's default number of model packings.
 """
 
 import numpy as np
 import pytest
 
-from benchmarks.synthetic import CONDITIONS, HIDDEN, STUDY, analyse_synthetic
+from benchmarks.synthetic import CONDITIONS, HIDDEN, PRE_PEAK, UNIT_STUDY, analyse_synthetic
+from service.workflows.discrepancy_catalogue import EFFECTS
 from service.workflows.driver import LocalRunner
 
 pytestmark = pytest.mark.slow  # DEM campaigns: minutes
 
 SIMULATOR = "service.runner.dem_simulator:simulate"
-# The features every run has: a run that reaches its travel unbroken has no work to failure.
-PRE_PEAK = ["peak_force_n", "displacement_at_peak_m", "initial_stiffness_n_per_m"]
-UNIT_STUDY = {**STUDY,
-              "specimen": {"fidelity": "coarse", "diameter_m": 0.006, "length_m": 0.03},
-              "rig": {"kind": "three-point-bending", "span_m": 0.024,
-                      "loading_speed_m_s": 0.2, "max_displacement_m": 0.012},
-              "material": {"density_scale": 100.0}}
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +39,8 @@ UNIT_HIDDEN = {**HIDDEN, "viscous_damping": {"viscous_damping.normal_ratio": 3.5
 
 def analyse(runner, hidden, noise_seed=0, conditions=CONDITIONS, **options):
     options.setdefault("features", PRE_PEAK)
+    if not options.get("fresh_packings"):
+        options.setdefault("specimens", 1)  # the truth is on the model's packing
     campaign, truth = analyse_synthetic(runner, hidden, noise_seed, conditions, UNIT_STUDY,
                                         **options)
     assert campaign["state"] == "succeeded", campaign["error"]
@@ -68,6 +69,31 @@ def test_without_a_hidden_effect_nothing_is_named_in_nine_of_ten_noise_seeds(run
         named.append(found["named"] or found["indistinguishable"] or None)
         assert "calibration" not in outputs or found["named"]
     assert sum(n is None for n in named) >= 9, named
+
+
+# The fresh-packing null: the tests whose runs are cheap (no bending), 2 replicates each.
+FRESH_CONDITIONS = [c for c in CONDITIONS if c["name"] in ("compression", "tension",
+                                                            "tension-fast", "shear",
+                                                            "shear-fast")]
+
+
+def test_on_fresh_packings_a_null_names_nothing_with_the_default_packings(runner):
+    """Issue 18: with no hidden effect but each replicate a specimen the model never saw
+    (the between-packing CV of the unit specimen's peaks is 10–40 %), one model packing
+    flags points and names candidates; the default number of packings, whose scatter
+    enters the residuals' error, keeps at least 9 of 10 noise seeds quiet."""
+    quiet, flagged_one_packing = [], 0
+    for seed in range(10):
+        outputs, _ = analyse(runner, {}, 300 + seed, FRESH_CONDITIONS, replicates=2,
+                             fresh_packings=True, add="none")
+        found = outputs["discrepancy"]
+        quiet.append(not (found["named"] or found["indistinguishable"] or found["partial"]))
+        one, _ = analyse(runner, {}, 300 + seed, FRESH_CONDITIONS, replicates=2,
+                         fresh_packings=True, add="none", specimens=1)
+        flagged_one_packing += one["discrepancy"]["significant"] > 0
+    assert sum(quiet) >= 9, quiet
+    # the premise: one packing is not enough (≥ 3 of 10 is above a 5 % rate at p ≈ 0.01)
+    assert flagged_one_packing >= 3
 
 
 def test_effects_one_measurement_cannot_separate_are_reported_and_a_separating_one_named(
@@ -100,14 +126,36 @@ def test_the_calibrated_effect_parameter_brackets_the_hidden_value(runner):
     assert np.isfinite(outputs["after"]["weighted_rms"])
 
 
+HIDDEN_RADIUS = {"core_core.radius_ratio": 0.85}
+
+
 def test_an_effect_outside_the_catalogue_is_not_explained_and_nothing_is_named(runner):
-    """A core bond radius ratio of 0.85 is no candidate (issue 18's case): the best
-    candidate, added and calibrated to test it, leaves the disagreement, so the finding is
-    "not explained" with that candidate as partial, not a confident wrong name."""
-    outputs, _ = analyse(runner, {"core_core.radius_ratio": 0.85})
+    """A core bond radius ratio of 0.85 with only the physical effects as candidates
+    (issue 18's case): each candidate tested, added and calibrated, leaves the
+    disagreement, so the finding is "not explained" with the closest one as partial, not a
+    confident wrong name."""
+    outputs, _ = analyse(runner, HIDDEN_RADIUS, candidates=list(EFFECTS))
     found = outputs["discrepancy"]
     assert found["significant"] > 0, found["finding"]
     assert found["named"] is None and found["explained"] is False, found["finding"]
     assert found["finding"].startswith("not explained: no candidate explains")
     assert found["partial"] == found["tested"] == outputs["calibration"]["effect"]
+    assert found["tests"] and all(t["significant"] > 0 and t["removable_share"] < 0.7
+                                  for t in found["tests"])
     assert found["pattern"] and outputs["after"]["significant"] > 0
+
+
+def test_a_mis_calibrated_core_bond_radius_is_named_as_the_parameter_and_how_far_off(runner):
+    """The same data with the default candidates, which include the model's own
+    parameters: the core bond radius ratio is named (it cannot be told from the core
+    stiffness by its linear signature alone; the candidates are calibrated in turn), off by
+    about −15 %, and its calibrated value brackets the hidden 0.85."""
+    outputs, _ = analyse(runner, HIDDEN_RADIUS)
+    found = outputs["discrepancy"]
+    assert found["named"] == "core_core.radius_ratio", found["finding"]
+    assert found["parameter_change"] == pytest.approx(-0.15, abs=0.03)
+    assert found["headline"].startswith("named: the model's parameter core_core.radius_ratio "
+                                        "is off, by about -1")
+    (row,) = outputs["calibration"]["parameters"]
+    assert row["ci95_low"] < 0.85 < row["ci95_high"]
+    assert outputs["after"]["significant"] == 0 or outputs["after"]["removable_share"] >= 0.7

@@ -1,0 +1,75 @@
+"""How many model packings a discrepancy analysis needs: the false-alarm rate on null data
+measured on fresh packings.
+
+The measurements have no hidden effect, but every replicate is a specimen of its own, a
+packing the model never saw, with 3 % noise on top (:func:`benchmarks.synthetic.
+synthetic_measurements` with ``fresh_packings``).  For each number of model packings N
+and replicates n, the analysis runs on ``--seeds`` noise seeds (each with its own fresh
+specimens), and a *false alarm* is anything named, or reported as indistinguishable.  The
+smallest N whose rate stays at or below 1 in 20 is the default ``specimens`` of
+``POST /studies/{id}/discrepancies``.  Usage::
+
+    python -m benchmarks.discrepancy_false_alarms [--packings 1 2 4 8] [--replicates 2 5]
+        [--seeds 20] [--workers 2] [--json F]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from benchmarks.synthetic import PRE_PEAK, UNIT_STUDY, analyse_synthetic
+from service.workflows.driver import LocalRunner
+
+SIMULATOR = "service.runner.dem_simulator:simulate"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the null analyses and print the false-alarm rate per (N, n)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--packings", type=int, nargs="+", default=[1, 2, 4, 8])
+    parser.add_argument("--replicates", type=int, nargs="+", default=[2, 5])
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--json", help="write every analysis's summary here")
+    args = parser.parse_args(argv)
+    rows, started = [], time.perf_counter()
+    with LocalRunner(SIMULATOR, args.workers) as runner:
+        for packings in args.packings:
+            for replicates in args.replicates:
+                for seed in range(args.seeds):
+                    campaign, _ = analyse_synthetic(
+                        runner, {}, 2000 + seed, study=UNIT_STUDY, replicates=replicates,
+                        fresh_packings=True, specimens=packings, features=PRE_PEAK,
+                        add="none")
+                    if campaign["state"] != "succeeded":
+                        raise SystemExit(f"analysis failed: {campaign['error']}")
+                    found = campaign["outputs"]["discrepancy"]
+                    rows.append({"packings": packings, "replicates": replicates,
+                                 "seed": 2000 + seed, "significant": found["significant"],
+                                 "named": found["named"], "partial": found.get("partial"),
+                                 "indistinguishable": found["indistinguishable"],
+                                 "headline": found["headline"]})
+                    print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    print(f"{'packings N':>10s} {'replicates n':>12s} {'false alarms':>12s} "
+          f"{'any point significant':>22s}")
+    for packings in args.packings:
+        for replicates in args.replicates:
+            group = [r for r in rows if r["packings"] == packings
+                     and r["replicates"] == replicates]
+            alarms = sum(bool(r["named"] or r["indistinguishable"] or r["partial"])
+                         for r in group)
+            flagged = sum(r["significant"] > 0 for r in group)
+            print(f"{packings:>10d} {replicates:>12d} {alarms:>7d}/{len(group):<4d} "
+                  f"{flagged:>17d}/{len(group):<4d}")
+    print(f"wall time {time.perf_counter() - started:.0f} s, {len(runner.cache)} DEM runs")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as handle:
+            json.dump(rows, handle, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
