@@ -31,10 +31,10 @@ def synthetic_measurements(runner: LocalRunner, study: dict, model_parameters: d
 
     ``hidden`` maps dem_core effect parameters to their true values (``{}`` for none).
     By default every replicate is the truth's mean over ``packing_seeds`` (the model's own
-    packings) with noise.  With ``fresh_packings`` each replicate is a
-    specimen of its own, a packing the model never saw (seeded by ``seed``, the condition
-    and the replicate), as in a laboratory: the replicates' scatter is the specimens' and
-    the noise together.
+    packings) with noise.  With ``fresh_packings`` each replicate is a specimen of its
+    own, a packing the model never saw (seeded by ``seed``, the condition and the
+    replicate), as in a laboratory: the replicates' scatter is the specimens' and the
+    noise together.
     """
     truth = {}
     for index, condition in enumerate(conditions):

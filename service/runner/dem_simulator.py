@@ -13,8 +13,9 @@ A study describes the simulation in plain JSON, all SI:
 Each factor of the study is a bond parameter or an effect parameter, named as in
 ``bondcal simulate`` (``core_core.normal_stiffness``) or with an underscore in place of the
 dot (``core_core_normal_stiffness``, the seed paper's Table 1 names). The run's seed picks
-the specimen packing; ``bond_radius_ratio`` (λ of every pair, a ``material`` value) may be a
-factor too. The run's responses are ``peak_force_n``, ``displacement_at_peak_m``,
+the specimen packing; ``bond_radius_ratio`` (λ of every pair) and ``particle_friction``
+(the particles' Coulomb coefficient), both ``material`` values, may be factors too. The
+run's responses are ``peak_force_n``, ``displacement_at_peak_m``,
 ``initial_stiffness_n_per_m``, ``failed`` (1 or 0: a run that did not fail within its
 travel has its peak censored) and, for a failed run, ``work_to_failure_j``; the failure
 mode and location and the quasi-static run control are in the curve's diagnostics.

@@ -80,8 +80,8 @@ FRESH_CONDITIONS = [c for c in CONDITIONS if c["name"] in ("compression", "tensi
 def test_on_fresh_packings_a_null_names_nothing_with_the_default_packings(runner):
     """Issue 18: with no hidden effect but each replicate a specimen the model never saw
     (the between-packing CV of the unit specimen's peaks is 10–40 %), one model packing
-    flags points and names candidates; the default number of packings, whose scatter
-    enters the residuals' error, keeps at least 9 of 10 noise seeds quiet."""
+    flags points; the default number of packings, whose scatter enters the residuals'
+    error, keeps at least 9 of 10 noise seeds quiet."""
     quiet, flagged_one_packing = [], 0
     for seed in range(10):
         outputs, _ = analyse(runner, {}, 300 + seed, FRESH_CONDITIONS, replicates=2,
