@@ -4,12 +4,13 @@ measured on fresh packings.
 The measurements have no hidden effect, but every replicate is a specimen of its own, a
 packing the model never saw, with 3 % noise on top (:func:`benchmarks.synthetic.
 synthetic_measurements` with ``fresh_packings``).  For each number of model packings N
-and replicates n, the analysis runs on ``--seeds`` noise seeds (each with its own fresh
-specimens), and a *false alarm* is anything named, or reported as indistinguishable.  The
-smallest N whose rate stays at or below 1 in 20 is the default ``specimens`` of
-``POST /studies/{id}/discrepancies``.  Usage::
+and replicates n, the analysis runs with ``add: none`` on ``--seeds`` noise seeds (each
+with its own fresh specimens).  A *false alarm* is any candidate significant: named,
+indistinguishable, or partial (which ``add: auto`` would calibrate and might name), an
+upper bound on the rate of wrong names.  The smallest N whose rate stays at or below 1 in
+20 is the default ``specimens`` of ``POST /studies/{id}/discrepancies``.  Usage::
 
-    python -m benchmarks.discrepancy_false_alarms [--packings 1 2 4 8] [--replicates 2 5]
+    python -m benchmarks.discrepancy_false_alarms [--packings 1 2 4] [--replicates 2 5]
         [--seeds 20] [--workers 2] [--json F]
 """
 
@@ -29,7 +30,7 @@ SIMULATOR = "service.runner.dem_simulator:simulate"
 def main(argv: list[str] | None = None) -> int:
     """Run the null analyses and print the false-alarm rate per (N, n)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--packings", type=int, nargs="+", default=[1, 2, 4, 8])
+    parser.add_argument("--packings", type=int, nargs="+", default=[1, 2, 4])
     parser.add_argument("--replicates", type=int, nargs="+", default=[2, 5])
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--workers", type=int, default=2)
