@@ -124,6 +124,15 @@ def _gstar(a: Material, b: Material | None) -> float:
     return 1.0 / (term(a) + (term(b) if b is not None else 0.0))
 
 
+# The Verlet skin of the pair list, in smallest sphere diameters. The list is rebuilt when a
+# particle has moved 0.45 skin, and a loaded bonded specimen has a few particles ringing at
+# metres per second, so a thin skin rebuilds every few steps: at 0.1 diameters the unit
+# bending specimen of the discrepancy tests rebuilt 1,642 times in 7,614 steps. At 0.5 it
+# rebuilds 348 times, its run is 2× faster (the stem at the coarse resolution 1.5×, at the
+# paper resolution 1.2×), and the forces are those of the same contacts.
+DEFAULT_SKIN_DIAMETERS = 0.5
+
+
 class Scene:
     """Spheres, walls, grips and bonds, stepped by velocity Verlet."""
 
@@ -370,7 +379,7 @@ class Scene:
         self._build_tables()
         self._build_bond_arrays()
         if self.skin_m is None:
-            self.skin_m = 0.1 * 2.0 * float(self.radius_m.min())
+            self.skin_m = DEFAULT_SKIN_DIAMETERS * 2.0 * float(self.radius_m.min())
         self._options = np.zeros(6)
         self._options[GRAVITY_X:GRAVITY_X + 3] = self.gravity_m_s2
         self._options[LOCAL_DAMPING] = self.local_damping

@@ -154,17 +154,16 @@ def model_parameter_candidates(study: dict, model_parameters: dict[str, float],
         raise DiscrepancyError(f"candidates: {clash[0]} is re-tuned (retune) as well; a "
                                "re-tuned factor cannot also be a candidate")
     factors = [f["name"] for f in study["factors"]]
-    by_run_name = {run_parameter_name(n): n for n in factors}
+    run_names = {run_parameter_name(n) for n in factors}
     out = {n: {"target": n, "value": float(model_parameters[n])} for n in factors
            if n not in retune and run_parameter_name(n) not in EFFECT_NAMES}
-    known = {run_parameter_name(n) for n in factors}
     resolvable = {n: v for n, v in model_parameters.items()
                   if run_parameter_name(n) in PARAMETER_NAMES | EFFECT_NAMES | RUN_FACTORS}
     extra = [*DEFAULT_PARAMETERS,
-             *(a for a in asked if a not in EFFECTS and a not in out and a not in by_run_name)]
+             *(a for a in asked if a not in EFFECTS and a not in out and a not in run_names)]
     for name in dict.fromkeys(extra):
         run_name = run_parameter_name(name)
-        if run_name in known or run_name not in PARAMETER_NAMES | RUN_FACTORS:
+        if run_name in run_names or run_name not in PARAMETER_NAMES | RUN_FACTORS:
             continue
         out[name] = {"target": name,
                      "value": parameter_value(study, resolvable, name)}

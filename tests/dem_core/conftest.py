@@ -4,10 +4,13 @@ import numba
 import pytest
 
 
-@pytest.fixture
+@pytest.fixture(autouse=True)
 def one_thread():
-    """Scenes of a few spheres run on one thread: a parallel region per step costs far
-    more than such a step, and waits on any other load of the machine."""
+    """Every engine test runs on one thread unless it asks for more (``threads=`` of a run,
+    ``numba.set_num_threads``): a parallel region per step costs more than a step of a few
+    spheres, and under ``make test`` the other test processes hold the cores, where
+    threads spinning at a barrier wait for each other (a 27-sphere block ran 1e5 steps in
+    1.9 s on one thread, 4.8 s on two alone and 27 s on two under the suite)."""
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     yield

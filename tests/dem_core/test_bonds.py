@@ -17,7 +17,6 @@ INERTIA = math.pi * R**4 / 4
 POLAR = math.pi * R**4 / 2
 DT = 1e-7
 
-pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def bonded_pair(sigma_c=SIGMA_C, tau_c=TAU_C, grip=True, moments=True, spin=(0, 0, 0)):

@@ -13,7 +13,6 @@ from dem_core import ContactLaw, Material, Scene
 
 HERTZ_TIME = 2.9432752  # t_c = C δ_max / v
 
-pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def hertz(mstar, estar, rstar, v):

@@ -44,7 +44,6 @@ def energy_errors(scene, chunks, chunk):
     return np.abs(errors)
 
 
-@pytest.mark.slow
 def test_undamped_bonded_block_conserves_energy_over_1e5_steps():
     """Velocity Verlet's energy error is bounded and O(δt²): at an eighth of the automatic
     step it stays within 0.1 % over 10⁵ steps."""

@@ -1,5 +1,10 @@
-"""The ``bondcal analyze`` / ``optimize`` contract, run through the real console script."""
+"""The ``bondcal analyze`` / ``optimize`` contract: through the real console script in a
+subprocess (the JSON contract and an error's exit status), and the rest through the
+console script's ``main`` in this process, with its exit status and its two streams (a
+subprocess per case spent its seconds importing the statistics stack)."""
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
@@ -8,19 +13,33 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from service.cli.main import main
 from tests.conftest import SEED
 
 BONDCAL = [sys.executable, "-m", "service.cli"]
 
 
-def run(*args, cwd=None):
+def console(*args):
+    """``bondcal args`` as the console script, in a subprocess."""
     return subprocess.run([*BONDCAL, *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
+                          timeout=300)
+
+
+def run(*args):
+    """``bondcal args`` through the console script's ``main`` in this process: its exit
+    status (argparse's too) and what it wrote to stdout and stderr."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exit_:
+            code = exit_.code if isinstance(exit_.code, int) else 2
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 
 
 def test_analyze_plackett_burman_json_contract():
-    result = run("analyze", SEED / "table2_pb_runs_as_printed.csv", "--design",
-                 "plackett-burman", "--response", "Fb_N", "--format", "json")
+    result = console("analyze", SEED / "table2_pb_runs_as_printed.csv", "--design",
+                     "plackett-burman", "--response", "Fb_N", "--format", "json")
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
     assert set(out) >= {"design_check", "anova", "fit", "coefficients", "effects"}
@@ -152,7 +171,7 @@ def test_bad_input_gives_a_clear_error_and_no_traceback(tmp_path, text, args, ex
 
 
 def test_missing_file_is_reported(tmp_path):
-    result = run("analyze", tmp_path / "nope.csv", "--response", "y")
+    result = console("analyze", tmp_path / "nope.csv", "--response", "y")
     assert result.returncode == 2 and "file not found" in result.stderr
 
 

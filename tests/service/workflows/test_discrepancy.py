@@ -176,6 +176,9 @@ def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_p
                                        "confirmed by adding and calibrating it")
     assert "interface.strength_ratio = " in printed
     assert "noise floor" in printed and "of the removable gap" in printed
+    tested = [line for line in printed.splitlines() if line.startswith("  tested ")]
+    assert len(tested) == 1 and tested[0].startswith("  tested interface: gap ")
+    assert tested[0].endswith("points still disagree") and "removable gap removed" in tested[0]
     assert (tmp_path / "out" / "report.html").exists()
     assert (tmp_path / "out" / "gap.csv").exists()
 
