@@ -18,7 +18,6 @@ POLAR = math.pi * R**4 / 2
 DT = 1e-7
 
 
-
 def bonded_pair(sigma_c=SIGMA_C, tau_c=TAU_C, grip=True, moments=True, spin=(0, 0, 0)):
     """Two touching spheres along x, bonded (λ = 1); with ``grip`` each is its own grip;
     ``spin`` is the second sphere's initial angular velocity."""

@@ -14,7 +14,6 @@ from dem_core import ContactLaw, Material, Scene
 HERTZ_TIME = 2.9432752  # t_c = C δ_max / v
 
 
-
 def hertz(mstar, estar, rstar, v):
     """Closed-form maximum overlap, force and contact duration of an elastic impact."""
     delta = (15 * mstar * v**2 / (16 * estar * math.sqrt(rstar))) ** 0.4

@@ -27,13 +27,13 @@ def console(*args):
 
 def run(*args):
     """``bondcal args`` through the console script's ``main`` in this process: its exit
-    status (argparse's too) and what it wrote to stdout and stderr."""
+    status (or argparse's) and what it wrote to stdout and stderr."""
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:
             code = main([str(a) for a in args])
         except SystemExit as exit_:
-            code = exit_.code if isinstance(exit_.code, int) else 2
+            code = exit_.code
     return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 
 
