@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import math
 import time
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
@@ -18,19 +17,21 @@ from typing import Annotated
 import pandas as pd
 from fastapi import Depends, FastAPI, HTTPException, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, StreamingResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from pydantic import ValidationError
 from sqlalchemy.exc import IntegrityError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from doe.analysis import analyze_table, optimize_responses
+from doe.analysis import analyze_table
 from doe.coding import Factor
 from doe.dataset import numeric_table, split_columns
 from doe.errors import DataError, DoeError, Problem
+from service.api.analyses import analyse_design, optimise_design
+from service.api.assets import mount_assets, swagger_page
 from service.api.designs import build_design
 from service.api.downloads import csv_download, csv_text_download, file_download
+from service.api.pages import pages_router
 from service.api.problems import (
     RETRY_AFTER_S,
     BodyLimit,
@@ -42,9 +43,7 @@ from service.api.problems import (
 from service.api.runsheets import (
     RESULTS_BODY,
     XLSX_MEDIA_TYPE,
-    read_upload,
     response_names,
-    sheet_results,
     sheet_rows,
     xlsx_bytes,
 )
@@ -59,6 +58,8 @@ from service.api.schemas import (
     StudyIn,
     ValidationIn,
 )
+from service.api.session import has_session
+from service.api.uploads import store_upload
 from service.reports.render import campaign_report, csv_table, html_report
 from service.workflows.calibration import (
     Calibration,
@@ -67,7 +68,6 @@ from service.workflows.calibration import (
     first_stage,
     simulated_externally,
 )
-from service.workflows.design_factory import study_factor
 from service.workflows.discrepancy import Discrepancy, discrepancy_settings
 from service.workflows.driver import WorkflowDriver
 from storage import campaigns, corrections, studies
@@ -80,9 +80,6 @@ Id = Annotated[int, Path(ge=1, le=2**63 - 1, description="a positive 64-bit id")
 BEARER = HTTPBearer(auto_error=False,
                     description="the service's API token (env BONDCAL_API_TOKEN)")
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(BEARER)]
-DESIGN_ANALYSIS = {"plackett-burman": "plackett-burman", "box-behnken": "box-behnken",
-                   "steepest-ascent": "steepest-ascent", "user": "auto"}
-
 
 @dataclass(frozen=True)
 class Settings:
@@ -95,15 +92,6 @@ class Settings:
     api_token: str | None = None
     max_body_bytes: int = 16 * 1024 * 1024
     lease_s: float = 30.0
-
-
-def design_levels(design: dict, study: dict) -> list[Factor]:
-    """The levels a design's coded values refer to: those it stored (a campaign's
-    Box–Behnken region), else its study's factors."""
-    stored = {f["name"]: Factor(f["name"], f["low"], f["high"], scale=f["scale"])
-              for f in (design["parameters"] or {}).get("levels") or []}
-    by_name = stored or {f["name"]: study_factor(f) for f in study["factors"]}
-    return [by_name[f] for f in design["factors"]]
 
 
 def refuse_external_discrepancy(study: dict) -> None:
@@ -161,8 +149,10 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                 cluster.close()
         database.dispose()
 
-    def authorised(credentials: Credentials) -> None:
-        if settings.api_token and not token_matches(credentials, settings.api_token):
+    def authorised(request: Request, credentials: Credentials) -> None:
+        """The bearer token, or the web app's session cookie (service/api/session.py)."""
+        token = settings.api_token
+        if token and not (token_matches(credentials, token) or has_session(request, token)):
             raise HTTPException(401, "a valid bearer token is required",
                                 headers={"WWW-Authenticate": 'Bearer realm="bondcal"'})
 
@@ -173,7 +163,10 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     guard = [Depends(authorised)]
 
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
-    app.add_middleware(JsonOnly, raw_body_paths=(r"/designs/\d+/results$",))
+    # the results upload reads CSV itself; the web pages read their forms
+    app.add_middleware(JsonOnly, raw_body_paths=(r"/designs/\d+/results$", r"^/(?!api/)"))
+    mount_assets(app)
+    app.include_router(pages_router(database, queue, settings.api_token))
 
     @app.get("/openapi.json", dependencies=guard, include_in_schema=False)
     def openapi_spec():
@@ -181,7 +174,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
 
     @app.get("/docs", dependencies=guard, include_in_schema=False)
     def swagger():
-        return get_swagger_ui_html(openapi_url="/openapi.json", title="bondcal API")
+        return swagger_page()
 
     @app.exception_handler(RequestValidationError)
     async def invalid(_request, error: RequestValidationError):
@@ -385,30 +378,8 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
             body = await files[0].read()
         else:
             body = await request.body()
-        return await asyncio.to_thread(_store_uploaded_results, design_id, body, responses)
-
-    def _store_uploaded_results(design_id: int, body: bytes, declared: str | None) -> dict:
-        design = found(studies.get_design(database, design_id), "design", design_id)
-        study = studies.get_study(database, design["study_id"])
-        runs = studies.design_runs(database, design_id)
-        sheet = sheet_results(read_upload(body), design, study, runs,
-                              response_names(design, study, declared))
-        stored = {r["id"]: r for r in runs}
-        new = [(i, values, None) for i, values in sheet.results
-               if stored[i]["state"] != "succeeded"]
-        changed = sorted(i for i, values in sheet.results if stored[i]["state"] == "succeeded"
-                         and any(not math.isclose(stored[i]["responses"].get(k, math.nan), v)
-                                 for k, v in values.items()))
-        if changed:
-            raise HTTPException(409, f"runs {changed} already hold other results; correct a "
-                                     "result with PUT /runs/{id}/result. Nothing was stored")
-        refused = queue.record_external_many(new)
-        if refused:
-            raise HTTPException(409, f"runs {refused} are not queued external runs; "
-                                     "no result was stored")
-        return {**studies.get_design(database, design_id),
-                "upload": {"stored": len(new), "unchanged": len(sheet.results) - len(new),
-                           "empty": len(sheet.empty_run_ids)}}
+        return await asyncio.to_thread(store_upload, database, queue, design_id, body,
+                                       responses)
 
     @app.post(f"{api}/runs/{{run_id}}/cancel", dependencies=guard)
     def cancel_run(run_id: Id):
@@ -438,55 +409,15 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                              target=body.target, alpha=body.alpha)
 
     @app.post(f"{api}/designs/{{design_id}}/analysis", dependencies=guard)
-    def analyse_design(design_id: Id, response: str = Query(...),
-                       model: str | None = Query(None),
-                       target: float | None = Query(None, allow_inf_nan=False)):
-        design = found(studies.get_design(database, design_id), "design", design_id)
-        runs = [r for r in studies.design_runs(database, design_id) if r["responses"]]
-        if not runs or any(response not in r["responses"] for r in runs):
-            raise HTTPException(409, f"design {design_id} has no results for {response!r} yet")
-        kind = DESIGN_ANALYSIS[design["kind"]]
-        values = "actual" if kind == "steepest-ascent" else "coded"
-        table = pd.DataFrame([{**{f: r[values][f] for f in design["factors"]},
-                               response: r["responses"][response]} for r in runs])
-        levels = design_levels(design, studies.get_study(database, design["study_id"]))
-        output = analyze_table(table, response, design["factors"], kind, model, levels,
-                               units=values, target=target)
-        analysis_id = studies.store_analysis(
-            database, design_id, kind, {"response": response, "model": model,
-                                        "target": target, "runs": [r["id"] for r in runs],
-                                        "result_versions": {str(r["id"]): r["result_version"]
-                                                            for r in runs}},
-            output)
-        return {"id": analysis_id, **output}
+    def analyse(design_id: Id, response: str = Query(...), model: str | None = Query(None),
+                target: float | None = Query(None, allow_inf_nan=False)):
+        return analyse_design(database, design_id, response, model, target)
 
     @app.post(f"{api}/designs/{{design_id}}/optimisation", dependencies=guard)
-    def optimise_design(design_id: Id, body: DesignOptimisationIn):
+    def optimise(design_id: Id, body: DesignOptimisationIn):
         """Settings that meet the goals (overall desirability), ranked, in coded and actual
         units; stored as an analysis with the result versions it used."""
-        design = found(studies.get_design(database, design_id), "design", design_id)
-        names = [g.response for g in body.goals]
-        runs = [r for r in studies.design_runs(database, design_id) if r["responses"]]
-        missing = [n for n in names if any(n not in r["responses"] for r in runs)]
-        if not runs or missing:
-            raise HTTPException(409, f"design {design_id} has no results yet" if not runs
-                                else f"design {design_id}: some runs with results lack "
-                                     f"{', '.join(missing)}")
-        kind = DESIGN_ANALYSIS[design["kind"]]
-        if kind == "steepest-ascent":
-            raise DataError([Problem(None, None, "a steepest-ascent path has no surface to "
-                                                 "optimise")])
-        table = pd.DataFrame([{**{f: r["coded"][f] for f in design["factors"]},
-                               **{n: r["responses"][n] for n in names}} for r in runs])
-        levels = design_levels(design, studies.get_study(database, design["study_id"]))
-        output = optimize_responses(table, [g.model_dump() for g in body.goals],
-                                    design["factors"], kind, body.model, levels, body.n_starts,
-                                    body.seed, body.max_solutions, units="coded")
-        analysis_id = studies.store_analysis(
-            database, design_id, "optimisation",
-            {**body.model_dump(), "runs": [r["id"] for r in runs],
-             "result_versions": {str(r["id"]): r["result_version"] for r in runs}}, output)
-        return {"id": analysis_id, **output}
+        return optimise_design(database, design_id, body.model_dump())
 
     @app.get(f"{api}/analyses/{{analysis_id}}", dependencies=guard)
     def get_analysis(analysis_id: Id):

@@ -27,7 +27,12 @@ def token_matches(credentials: HTTPAuthorizationCredentials | None, token: str) 
     constant time."""
     if credentials is None or credentials.scheme.lower() != "bearer":
         return False
-    return hmac.compare_digest(credentials.credentials.encode(), token.encode())
+    return token_equals(credentials.credentials, token)
+
+
+def token_equals(given: str, token: str) -> bool:
+    """``given`` is the API token, compared in constant time."""
+    return hmac.compare_digest(given.encode(), token.encode())
 
 
 def unavailable_reason(error: OperationalError) -> str:

@@ -22,6 +22,7 @@ import numpy as np
 
 from doe.analysis import jsonable
 from doe.surface import ResponseSurface
+from service.reports.analysis_figures import coded_surface
 from service.reports.spreadsheet import csv_text
 from service.workflows.calibration import campaign_status, reported_failure, stage_table
 from storage import campaigns, studies
@@ -193,15 +194,9 @@ def ascent_figure(ascent: dict, response: str, target: float) -> str:
 
 
 def surface_of(bbd: dict) -> ResponseSurface:
-    """The fitted second-order surface (coded units) from its coefficient table, for the
-    average block when the fit has blocks (treatment-coded ``Block[...]`` terms)."""
-    analysis = bbd["analysis"]
-    coefficients = {c["term"]: c["estimate"] for c in analysis["coefficients"]["coded"]}
-    blocks = [v for k, v in coefficients.items() if k.startswith("Block[")]
-    coefficients = {k: v for k, v in coefficients.items() if not k.startswith("Block[")}
-    if blocks:
-        coefficients["Intercept"] += sum(blocks) / (len(blocks) + 1)
-    return ResponseSurface.from_equation(analysis["factors"], coefficients)
+    """The fitted second-order surface (coded units) of a Box–Behnken stage, for the
+    average block when the fit has blocks."""
+    return coded_surface(bbd["analysis"])
 
 
 def contour_figures(bbd: dict, optimum: dict, alpha: float = 0.05) -> list[tuple[str, str]]:

@@ -49,10 +49,10 @@ STUDY = {"name": "stem", "factors": [
     {"name": "H", "unit": "Pa", "low": 5.4e5, "high": 2.8e6, "scale": "log10"}]}
 
 
-def wait_done(base, design_id, timeout_s=60):
+def wait_done(base, design_id, timeout_s=60, headers=None):
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        design = httpx.get(f"{base}/api/v1/designs/{design_id}").json()
+        design = httpx.get(f"{base}/api/v1/designs/{design_id}", headers=headers).json()
         if design["finished_fraction"] == 1.0:
             return design
         time.sleep(0.2)

@@ -18,12 +18,12 @@ import yaml
 
 from service.cli.demo import SEED_DATA
 from service.cli.main import main
+from tests.service.browser import chromium, console_errors, screenshot
 from tests.service.server import start_server
 
 pytestmark = pytest.mark.slow  # DEM campaigns: minutes
 
 TARGET_N = 628.0
-CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 
 
 def seed_study() -> dict:
@@ -99,42 +99,18 @@ def test_the_cli_writes_the_report_as_html_json_and_csv(campaign, tmp_path, caps
     assert "<img" in (tmp_path / "report.html").read_text()
 
 
-def _browser_or_skip():
-    if os.path.exists(CHROMIUM) and os.path.exists(CHROMEDRIVER):
-        return
-    message = "Debian chromium and chromium-driver are not installed"
-    if os.environ.get("BONDCAL_REQUIRE_BROWSER"):
-        pytest.fail(message)
-    pytest.skip(message)
-
-
 def test_the_html_report_renders_in_headless_chromium(campaign, tmp_path):
-    _browser_or_skip()
-    from selenium import webdriver
-
     base, status, _ = campaign
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    for flag in ("--headless", "--no-sandbox", "--disable-gpu",
-                 "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync", "--no-first-run", "--window-size=1200,900",
-                 f"--user-data-dir={tmp_path / 'profile'}"):
-        options.add_argument(flag)
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=webdriver.ChromeService(executable_path=CHROMEDRIVER),
-                              options=options)
-    try:
+    with chromium(tmp_path / "profile") as driver:
         driver.get(f"{base}/api/v1/campaigns/{status['id']}/report?format=html")
         images = driver.execute_script(
             "return Array.from(document.images).map(i => [i.alt, i.complete, i.naturalWidth])")
-        errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
-        driver.save_screenshot(str(tmp_path / "report.png"))
+        errors = console_errors(driver)
+        shot = screenshot(driver, "campaign-report")
         external = driver.execute_script(
             "return Array.from(document.querySelectorAll('[src],[href]'))"
             ".map(e => e.getAttribute('src') || e.getAttribute('href'))"
             ".filter(u => !u.startsWith('data:') && !u.startsWith('#'))")
-    finally:
-        driver.quit()
     alts = [alt for alt, _, _ in images]
     assert {"Pareto chart of |t| with the t and Bonferroni limits",
             "Predicted against actual",
@@ -143,7 +119,7 @@ def test_the_html_report_renders_in_headless_chromium(campaign, tmp_path):
     assert all(complete and width > 0 for _, complete, width in images), images
     assert errors == []
     assert external == []
-    assert (tmp_path / "report.png").stat().st_size > 10_000
+    assert shot.stat().st_size > 10_000
 
 
 def test_bondcal_calibrate_runs_a_campaign_file_end_to_end(tmp_path):

@@ -1,0 +1,86 @@
+"""Analyses of a stored design's results: the fit of one response, and the optimisation of
+several; each is stored with the result versions it used. The API and the web pages both
+call these."""
+
+from __future__ import annotations
+
+import pandas as pd
+from fastapi import HTTPException
+
+from doe.analysis import analyze_table, optimize_responses
+from doe.coding import Factor
+from doe.errors import DataError, Problem
+from service.workflows.design_factory import study_factor
+from storage import studies
+from storage.database import Database
+
+DESIGN_ANALYSIS = {"plackett-burman": "plackett-burman", "box-behnken": "box-behnken",
+                   "steepest-ascent": "steepest-ascent", "user": "auto"}
+
+
+def design_levels(design: dict, study: dict) -> list[Factor]:
+    """The levels a design's coded values refer to: those it stored (a campaign's
+    Box–Behnken region), else its study's factors."""
+    stored = {f["name"]: Factor(f["name"], f["low"], f["high"], scale=f["scale"])
+              for f in (design["parameters"] or {}).get("levels") or []}
+    by_name = stored or {f["name"]: study_factor(f) for f in study["factors"]}
+    return [by_name[f] for f in design["factors"]]
+
+
+def _design(database: Database, design_id: int) -> dict:
+    design = studies.get_design(database, design_id)
+    if design is None:
+        raise HTTPException(404, f"design {design_id} does not exist")
+    return design
+
+
+def _versions(runs: list[dict]) -> dict:
+    return {"runs": [r["id"] for r in runs],
+            "result_versions": {str(r["id"]): r["result_version"] for r in runs}}
+
+
+def analyse_design(database: Database, design_id: int, response: str, model: str | None,
+                   target: float | None) -> dict:
+    """Fit ``response`` over the design's runs with results; stored, returned with its id.
+    HTTP 409 when no run has a result for it yet."""
+    design = _design(database, design_id)
+    runs = [r for r in studies.design_runs(database, design_id) if r["responses"]]
+    if not runs or any(response not in r["responses"] for r in runs):
+        raise HTTPException(409, f"design {design_id} has no results for {response!r} yet")
+    kind = DESIGN_ANALYSIS[design["kind"]]
+    values = "actual" if kind == "steepest-ascent" else "coded"
+    table = pd.DataFrame([{**{f: r[values][f] for f in design["factors"]},
+                           response: r["responses"][response]} for r in runs])
+    levels = design_levels(design, studies.get_study(database, design["study_id"]))
+    output = analyze_table(table, response, design["factors"], kind, model, levels,
+                           units=values, target=target)
+    analysis_id = studies.store_analysis(
+        database, design_id, kind,
+        {"response": response, "model": model, "target": target, **_versions(runs)}, output)
+    return {"id": analysis_id, **output}
+
+
+def optimise_design(database: Database, design_id: int, body: dict) -> dict:
+    """Settings that meet ``body``'s goals (overall desirability), ranked, in coded and
+    actual units; stored as an analysis, returned with its id. HTTP 409 without results."""
+    design = _design(database, design_id)
+    names = [g["response"] for g in body["goals"]]
+    runs = [r for r in studies.design_runs(database, design_id) if r["responses"]]
+    missing = [n for n in names if any(n not in r["responses"] for r in runs)]
+    if not runs or missing:
+        raise HTTPException(409, f"design {design_id} has no results yet" if not runs
+                            else f"design {design_id}: some runs with results lack "
+                                 f"{', '.join(missing)}")
+    kind = DESIGN_ANALYSIS[design["kind"]]
+    if kind == "steepest-ascent":
+        raise DataError([Problem(None, None, "a steepest-ascent path has no surface to "
+                                             "optimise")])
+    table = pd.DataFrame([{**{f: r["coded"][f] for f in design["factors"]},
+                           **{n: r["responses"][n] for n in names}} for r in runs])
+    levels = design_levels(design, studies.get_study(database, design["study_id"]))
+    output = optimize_responses(table, body["goals"], design["factors"], kind, body["model"],
+                                levels, body["n_starts"], body["seed"], body["max_solutions"],
+                                units="coded")
+    analysis_id = studies.store_analysis(database, design_id, "optimisation",
+                                         {**body, **_versions(runs)}, output)
+    return {"id": analysis_id, **output}

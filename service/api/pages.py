@@ -1,0 +1,381 @@
+"""The web app: server-rendered pages over the same storage the API serves.
+
+Studies, designs with their run sheets (live status through the API's event stream,
+download, upload with a preview of what will be stored), campaigns and their reports,
+and the login form that keeps the API token as a session cookie
+(:mod:`service.api.session`). Every asset is served by this process
+(:mod:`service.api.assets`), so the pages work offline.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+from importlib import resources
+from urllib.parse import quote, urlsplit
+
+import jinja2
+from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
+from fastapi.responses import HTMLResponse, RedirectResponse
+from pydantic import ValidationError
+
+from doe.analysis import MODELS
+from doe.designs import default_factor_names
+from doe.errors import DataError, DoeError
+from service.api.analyses import analyse_design, design_levels, optimise_design
+from service.api.problems import token_equals
+from service.api.runsheets import actual_header, response_names
+from service.api.schemas import DesignOptimisationIn
+from service.api.session import COOKIE, has_session, session_value
+from service.api.uploads import plan_upload, store_upload
+from service.reports.analysis_figures import analysis_figures
+from service.reports.equations import equation, significant
+from service.workflows.calibration import campaign_status
+from storage import campaigns, studies
+from storage.database import Database
+from storage.queue import RunQueue
+
+TEMPLATES = jinja2.Environment(
+    loader=jinja2.FileSystemLoader(str(resources.files("service.api") / "templates")),
+    autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
+
+
+def number(value) -> str:
+    """A value as a page shows it: four significant digits, an em dash for none."""
+    if value is None:
+        return "—"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return str(value)
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+TEMPLATES.filters["number"] = number
+TEMPLATES.filters["significant"] = significant
+
+
+def settings_rows(section: dict | None, prefix: str = "") -> list[tuple[str, object]]:
+    """A study's specimen, rig, material or measured section as (dotted key, value)
+    rows, nested sections flattened, lists of sections numbered."""
+    rows: list[tuple[str, object]] = []
+    for key, value in (section or {}).items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            rows += settings_rows(value, f"{name}.")
+        elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            for index, item in enumerate(value, start=1):
+                rows += settings_rows(item, f"{name}[{index}].")
+        else:
+            rows.append((name, value))
+    return rows
+
+
+def factor_legend(study: dict, names: list[str], levels: list[dict] | None = None
+                  ) -> list[dict]:
+    """The factors ``names`` with their units and levels (``levels``, a design's own
+    region, over the study's), each with the Design-Expert letter of its place in the
+    study, so that a factor has one letter on every page."""
+    letters = dict(zip([f["name"] for f in study["factors"]],
+                       default_factor_names(len(study["factors"])), strict=True))
+    by_name = {f["name"]: f for f in study["factors"]}
+    region = {level["name"]: level for level in levels or []}
+    return [{**by_name[name], **region.get(name, {}), "letter": letters[name]}
+            for name in names]
+
+
+FIT_STATISTICS = (
+    ("std_dev", "Std. dev.", None), ("mean", "Mean", None), ("cv_percent", "C.V. %", None),
+    ("r2", "R²", None), ("adj_r2", "Adjusted R²", None),
+    ("pred_r2", "Predicted R²", "undefined: a run has leverage 1, so the model cannot "
+                                "predict it without it (no deleted residual)"),
+    ("press", "PRESS", "undefined: a run has leverage 1, so its deleted residual does not "
+                       "exist"),
+    ("adeq_precision", "Adeq. precision", "undefined without a spread of predictions or "
+                                          "an error estimate"))
+
+
+def fit_rows(fit: dict) -> list[tuple[str, object, str | None]]:
+    """The fit statistics as (label, value, why it is blank) rows, Design-Expert's order."""
+    return [(label, fit.get(key), None if fit.get(key) is not None else why or "undefined")
+            for key, label, why in FIT_STATISTICS if key in fit]
+
+
+def number_field(text: str, name: str, errors: dict[str, str]) -> float | None:
+    """A form's number field: None when blank; a message in ``errors`` when not a number."""
+    if not text.strip():
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        errors[name] = f"{text!r} is not a number"
+        return None
+    if value != value or value in (float("inf"), float("-inf")):
+        errors[name] = "must be a finite number"
+        return None
+    return value
+
+
+def field_errors(error: ValidationError, fields: tuple[str, ...]) -> dict[str, str]:
+    """A request body's validation errors by form field: the field the location names,
+    else the one the message starts with (``target: …``), else the first."""
+    found: dict[str, str] = {}
+    for e in error.errors():
+        message = str(e["msg"]).removeprefix("Value error, ")
+        named = [str(p) for p in e["loc"] if str(p) in fields]
+        prefix = message.split(":", 1)[0].split(",")[0].strip()
+        field = named[-1] if named else prefix if prefix in fields else fields[0]
+        found.setdefault(field, message)
+    return found
+
+
+def message_of(error: Exception) -> str:
+    """The text of a DoeError or an HTTP error, for showing next to a field."""
+    return str(error.detail) if isinstance(error, HTTPException) else str(error)
+
+
+def safe_next(target: str | None) -> str:
+    """Where a login goes on to: a path of this site only (no scheme, host or ``//``)."""
+    if not target or not target.startswith("/") or target.startswith("//") \
+            or urlsplit(target).netloc or "\\" in target:
+        return "/"
+    return target
+
+
+def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIRouter:
+    """The web app's routes; with ``token`` every page but the login form needs the
+    session cookie (or the bearer header)."""
+    router = APIRouter(include_in_schema=False)
+
+    def render(name: str, request: Request, status_code: int = 200, **context) -> HTMLResponse:
+        context = {"logged_in": bool(token), **context}
+        return HTMLResponse(TEMPLATES.get_template(name).render(request=request, **context),
+                            status_code=status_code)
+
+    def signed_in(request: Request) -> None:
+        """Send a visitor without the session to the login form (303)."""
+        if not token or has_session(request, token):
+            return
+        header = request.headers.get("authorization", "")
+        scheme, _, value = header.partition(" ")
+        if value and scheme.lower() == "bearer" and token_equals(value, token):
+            return
+        wanted = request.url.path + (f"?{request.url.query}" if request.url.query else "")
+        raise HTTPException(303, "log in first",
+                            headers={"Location": f"/login?next={quote(wanted, safe='/')}"})
+
+    def same_origin(request: Request) -> None:
+        """Refuse a form posted from another site's page (the Origin browsers send)."""
+        origin = request.headers.get("origin")
+        if origin and urlsplit(origin).netloc != request.headers.get("host"):
+            raise HTTPException(403, f"a form of this site must be posted from it, not from "
+                                     f"{origin}")
+
+    def found(item, what: str, ident: int):
+        if item is None:
+            raise HTTPException(404, f"{what} {ident} does not exist")
+        return item
+
+    @router.get("/login")
+    def login_form(request: Request, next: str | None = None):
+        return render("login.html.j2", request, next=safe_next(next), error=None,
+                      logged_in=False)
+
+    @router.post("/login")
+    def login(request: Request, token_field: str = Form("", alias="token"),
+              next: str = Form("/")):
+        same_origin(request)
+        if token and not token_equals(token_field, token):
+            return render("login.html.j2", request, status_code=401, next=safe_next(next),
+                          error="this is not the service's API token", logged_in=False)
+        reply = RedirectResponse(safe_next(next), status_code=303)
+        if token:
+            reply.set_cookie(COOKIE, session_value(token), httponly=True, samesite="strict",
+                             path="/")
+        return reply
+
+    @router.post("/logout")
+    def logout(request: Request):
+        same_origin(request)
+        reply = RedirectResponse("/login", status_code=303)
+        reply.delete_cookie(COOKIE, path="/")
+        return reply
+
+    @router.get("/")
+    def study_list(request: Request):
+        signed_in(request)
+        items, total = studies.list_studies(database, 500, 0)
+        rows = [{**s, "designs": len(studies.design_ids(database, s["id"]))} for s in items]
+        return render("studies.html.j2", request, studies=rows, total=total,
+                      campaigns=[campaign_status(database, c)
+                                 for c in campaigns.list_campaigns(database)])
+
+    @router.get("/studies/{study_id}")
+    def study_page(request: Request, study_id: int):
+        signed_in(request)
+        study = found(studies.get_study(database, study_id), "study", study_id)
+        designs = [studies.get_design(database, d)
+                   for d in studies.design_ids(database, study_id)]
+        sections = {name: settings_rows(study[name])
+                    for name in ("specimen", "rig", "material", "measured")}
+        return render("study.html.j2", request, study=study, designs=designs,
+                      sections=sections,
+                      legend=factor_legend(study, [f["name"] for f in study["factors"]]),
+                      campaigns=[campaign_status(database, c)
+                                 for c in campaigns.list_campaigns(database, study_id)])
+
+    def design_context(design_id: int) -> dict:
+        design = found(studies.get_design(database, design_id), "design", design_id)
+        study = studies.get_study(database, design["study_id"])
+        runs = studies.design_runs(database, design_id)
+        legend = factor_legend(study, design["factors"],
+                               (design["parameters"] or {}).get("levels"))
+        expected = response_names(design, study, None)
+        seen = [k for r in runs for k in (r["responses"] or {})]
+        responses = list(dict.fromkeys([*expected, *seen]))
+        return {"design": design, "study": study, "runs": runs, "legend": legend,
+                "responses": responses,
+                "headers": {f["name"]: actual_header(f["name"], f["unit"]) for f in legend}}
+
+    @router.get("/designs/{design_id}")
+    def design_page(request: Request, design_id: int, stored: int | None = None):
+        signed_in(request)
+        context = design_context(design_id)
+        target = (context["study"]["measured"] or {}).get(next(iter(analysable(context)), ""))
+        return render("design.html.j2", request, stored=stored, analysable=analysable(context),
+                      errors={}, models=MODELS,
+                      form={"response": "", "model": "",
+                            "target": "" if target is None else f"{target:g}"}, **context)
+
+    @router.post("/designs/{design_id}/upload")
+    async def upload_preview(request: Request, design_id: int, sheet: UploadFile):
+        """What the filled sheet would store, shown before anything is."""
+        signed_in(request)
+        same_origin(request)
+        body = await sheet.read()
+        context = design_context(design_id)
+        try:
+            plan = plan_upload(database, design_id, body, None)
+        except DataError as err:
+            return render("upload.html.j2", request, status_code=422, plan=None,
+                          problems=err.problems, sheet_name=sheet.filename, sheet_b64="",
+                          **context)
+        return render("upload.html.j2", request, plan=plan, problems=[],
+                      sheet_name=sheet.filename,
+                      sheet_b64=base64.b64encode(body).decode(), **context)
+
+    @router.post("/designs/{design_id}/upload/store")
+    def upload_store(request: Request, design_id: int, sheet_b64: str = Form(...)):
+        """Store the previewed sheet (all or nothing), then show the design."""
+        signed_in(request)
+        same_origin(request)
+        try:
+            body = base64.b64decode(sheet_b64, validate=True)
+        except binascii.Error:
+            raise HTTPException(422, "sheet_b64: not base64; upload the sheet again") from None
+        outcome = store_upload(database, queue, design_id, body, None)
+        return RedirectResponse(f"/designs/{design_id}?stored={outcome['upload']['stored']}",
+                                status_code=303)
+
+    def analysable(context: dict) -> list[str]:
+        """The responses every run with a result has: those a fit can use."""
+        done = [r["responses"] for r in context["runs"] if r["responses"]]
+        return [n for n in context["responses"] if done and all(n in d for d in done)]
+
+    @router.post("/designs/{design_id}/analyse")
+    def analyse_form(request: Request, design_id: int, response: str = Form(...),
+                     model: str = Form(""), target: str = Form("")):
+        """Fit a response (the API's analysis, stored), then show it."""
+        signed_in(request)
+        same_origin(request)
+        errors: dict[str, str] = {}
+        target_value = number_field(target, "target", errors)
+        if model and model not in MODELS:
+            errors["model"] = f"one of {', '.join(MODELS)}"
+        if not errors:
+            try:
+                output = analyse_design(database, design_id, response, model or None,
+                                        target_value)
+                return RedirectResponse(f"/analyses/{output['id']}", status_code=303)
+            except (DoeError, HTTPException) as err:
+                if isinstance(err, HTTPException) and err.status_code == 404:
+                    raise
+                errors["response"] = message_of(err)
+        context = design_context(design_id)
+        return render("design.html.j2", request, status_code=422, stored=None,
+                      analysable=analysable(context), errors=errors,
+                      form={"response": response, "model": model, "target": target},
+                      models=MODELS, **context)
+
+    @router.get("/analyses/{analysis_id}")
+    def analysis_page(request: Request, analysis_id: int):
+        signed_in(request)
+        return render("analysis.html.j2", request, errors={}, form={},
+                      **analysis_context(analysis_id))
+
+    def analysis_context(analysis_id: int) -> dict:
+        analysis = found(studies.get_analysis(database, analysis_id), "analysis", analysis_id)
+        context = design_context(analysis["design_id"])
+        letters = {f["name"]: f["letter"] for f in context["legend"]}
+        units = {f["name"]: f["unit"] for f in context["legend"]}
+        levels = design_levels(context["design"], context["study"])
+        inputs = analysis["inputs"]
+        if analysis["kind"] == "optimisation":
+            return {**context, "analysis": analysis, "letters": letters,
+                    "figures": analysis_figures(analysis, levels, letters, units, [], None),
+                    "equations": {}}
+        response = inputs["response"]
+        runs = [r for r in context["runs"] if r["id"] in set(inputs["runs"])]
+        if "diagnostics" in analysis:  # the fitted table's rows were these runs, in run order
+            analysis = {**analysis, "diagnostics": [
+                {**row, "run": run["run_order"]}
+                for row, run in zip(analysis["diagnostics"], runs, strict=True)]}
+        figures = analysis_figures(analysis, levels, letters, units, runs, inputs["target"])
+        equations = {}
+        if "coefficients" in analysis:
+            equations["coded"] = equation(response, analysis["coefficients"]["coded"], letters)
+            if analysis["coefficients"].get("actual"):
+                equations["actual"] = equation(response, analysis["coefficients"]["actual"],
+                                               letters)
+        step_columns = [("step", "Step"), *[(f["name"], f["letter"]) for f in context["legend"]],
+                        (response, response)]
+        return {**context, "analysis": analysis, "letters": letters, "figures": figures,
+                "equations": equations, "fit_rows": fit_rows(analysis.get("fit") or {}),
+                "target": inputs["target"], "step_columns": step_columns}
+
+    @router.post("/designs/{design_id}/optimise")
+    def optimise_form(request: Request, design_id: int, analysis_id: int = Form(...),
+                      response: str = Form(...), goal: str = Form(...),
+                      target: str = Form(""), lower: str = Form(""), upper: str = Form("")):
+        """Optimise one response's goal (the API's optimisation, stored), then show it."""
+        signed_in(request)
+        same_origin(request)
+        form = {"response": response, "goal": goal, "target": target, "lower": lower,
+                "upper": upper}
+        errors: dict[str, str] = {}
+        values = {k: number_field(form[k], k, errors) for k in ("target", "lower", "upper")}
+        goal_body = {"response": response, "goal": goal,
+                     **{k: v for k, v in values.items() if v is not None}}
+        if not errors:
+            try:
+                body = DesignOptimisationIn.model_validate({"goals": [goal_body]})
+                output = optimise_design(database, design_id, body.model_dump())
+                return RedirectResponse(f"/analyses/{output['id']}", status_code=303)
+            except ValidationError as err:
+                errors |= field_errors(err, tuple(form))
+            except (DoeError, HTTPException) as err:
+                if isinstance(err, HTTPException) and err.status_code == 404:
+                    raise
+                errors["goal"] = message_of(err)
+        return render("analysis.html.j2", request, status_code=422, errors=errors, form=form,
+                      **analysis_context(analysis_id))
+
+    @router.get("/campaigns/{campaign_id}")
+    def campaign_page(request: Request, campaign_id: int):
+        signed_in(request)
+        campaign = campaign_status(database, found(campaigns.get_campaign(database,
+                                                                          campaign_id),
+                                                   "campaign", campaign_id))
+        study = studies.get_study(database, campaign["study_id"])
+        return render("campaign.html.j2", request, campaign=campaign, study=study)
+
+    return router
+

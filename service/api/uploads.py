@@ -1,0 +1,71 @@
+"""A filled run sheet, checked against its design and then stored, all or nothing.
+
+The API's upload stores at once; the web app first shows the same plan as a preview."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from fastapi import HTTPException
+
+from service.api.runsheets import read_upload, response_names, sheet_results
+from storage import studies
+from storage.database import Database
+from storage.queue import RunQueue
+
+
+@dataclass(frozen=True)
+class UploadPlan:
+    """What a sheet would store: ``new`` results of runs without one (run id, responses),
+    the runs whose stored result the sheet repeats (``unchanged``) or contradicts
+    (``changed``), those left empty, and the runs in run order (for showing the plan)."""
+
+    design: dict
+    new: list[tuple[int, dict[str, float]]]
+    unchanged: list[int]
+    changed: list[int]
+    empty: list[int]
+    runs: dict[int, dict]
+
+
+def plan_upload(database: Database, design_id: int, body: bytes,
+                declared: str | None) -> UploadPlan:
+    """Check ``body`` (CSV or .xlsx) against design ``design_id``; raises DataError naming
+    each bad cell, and HTTP 404 for a missing design. Stores nothing."""
+    design = studies.get_design(database, design_id)
+    if design is None:
+        raise HTTPException(404, f"design {design_id} does not exist")
+    study = studies.get_study(database, design["study_id"])
+    runs = studies.design_runs(database, design_id)
+    sheet = sheet_results(read_upload(body), design, study, runs,
+                          response_names(design, study, declared))
+    stored = {r["id"]: r for r in runs}
+    new, unchanged, changed = [], [], []
+    for run_id, values in sheet.results:
+        if stored[run_id]["state"] != "succeeded":
+            new.append((run_id, values))
+        elif any(not math.isclose(stored[run_id]["responses"].get(k, math.nan), v)
+                 for k, v in values.items()):
+            changed.append(run_id)
+        else:
+            unchanged.append(run_id)
+    return UploadPlan(design, new, unchanged, sorted(changed), sheet.empty_run_ids, stored)
+
+
+def store_upload(database: Database, queue: RunQueue, design_id: int, body: bytes,
+                 declared: str | None) -> dict:
+    """Store the new results of a filled sheet in one transaction; HTTP 409, with nothing
+    stored, when it contradicts a stored result or a run takes no result. Returns the
+    design with the upload's counts."""
+    plan = plan_upload(database, design_id, body, declared)
+    if plan.changed:
+        raise HTTPException(409, f"runs {plan.changed} already hold other results; correct "
+                                 "a result with PUT /runs/{id}/result. Nothing was stored")
+    refused = queue.record_external_many([(i, values, None) for i, values in plan.new])
+    if refused:
+        raise HTTPException(409, f"runs {refused} are not queued external runs; "
+                                 "no result was stored")
+    return {**studies.get_design(database, design_id),
+            "upload": {"stored": len(plan.new), "unchanged": len(plan.unchanged),
+                       "empty": len(plan.empty)}}

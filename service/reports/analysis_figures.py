@@ -1,0 +1,347 @@
+"""The figures of one analysed design, as Plotly figures (JSON for plotly.js): Design-Expert's
+diagnostic set for a fitted surface, the Pareto chart and half-normal plot of a screening,
+the path of a steepest ascent, the desirability ramps of an optimisation.
+
+Every figure is data, so a test can check it by its numbers (the target contour's points
+lie where the model predicts the target) rather than by its pixels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import contourpy
+import numpy as np
+import plotly.graph_objects as go
+import plotly.io
+from scipy import stats
+
+from doe.coding import Factor
+from doe.optimize import Goal
+from doe.surface import ResponseSurface
+
+GRID_POINTS = 41
+NORMAL_TICKS_PERCENT = (1, 5, 10, 20, 30, 50, 70, 80, 90, 95, 99)
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One figure: its anchor name, its title (also the alternative text) and the
+    Plotly JSON."""
+
+    name: str
+    title: str
+    json: str
+
+
+def listed(values) -> list:
+    """An array as a nested list of floats: the figure's JSON keeps plain numbers (Plotly
+    would write a NumPy array as base64)."""
+    return np.asarray(values, dtype=float).tolist()
+
+
+def _figure(name: str, title: str, traces: list, x_title: str, y_title: str,
+            **layout) -> Figure:
+    figure = go.Figure(traces)
+    figure.update_layout({"title": title, "xaxis_title": x_title, "yaxis_title": y_title,
+                          "template": "simple_white", "height": 380,
+                          "margin": {"t": 50, "r": 20},
+                          "legend": {"font": {"size": 10}, "orientation": "h", "y": -0.25},
+                          **layout})
+    figure.update_xaxes(exponentformat="power")
+    figure.update_yaxes(exponentformat="power")
+    return Figure(name, title, plotly.io.to_json(figure))
+
+
+def coded_surface(output: dict) -> ResponseSurface:
+    """The fitted surface in coded units, for the average block when the fit has blocks."""
+    coefficients = {c["term"]: c["estimate"] for c in output["coefficients"]["coded"]}
+    blocks = [v for k, v in coefficients.items() if k.startswith("Block[")]
+    coefficients = {k: v for k, v in coefficients.items() if not k.startswith("Block[")}
+    if blocks:
+        coefficients["Intercept"] += sum(blocks) / (len(blocks) + 1)
+    return ResponseSurface.from_equation(output["factors"], coefficients)
+
+
+def parameter_count(output: dict) -> int:
+    """p: the model's coefficients, the intercept (and any block terms) included."""
+    return len(output["coefficients"]["coded"])
+
+
+def normal_probability_figure(output: dict) -> Figure:
+    """Normal probability plot of the externally studentized residuals (Blom's plotting
+    positions), with the line through their quartiles."""
+    rows = sorted(output["diagnostics"], key=lambda r: r["studentized_external"])
+    residual = np.array([r["studentized_external"] for r in rows])
+    n = len(rows)
+    quantile = stats.norm.ppf((np.arange(1, n + 1) - 0.375) / (n + 0.25))
+    q1, q3 = np.percentile(residual, [25, 75])
+    z1, z3 = stats.norm.ppf([0.25, 0.75])
+    slope = (z3 - z1) / (q3 - q1) if q3 > q1 else 1.0
+    ends = np.array([residual.min(), residual.max()])
+    return _figure(
+        "normal-probability", "Normal probability of the studentized residuals",
+        [go.Scatter(x=listed(residual), y=listed(quantile), mode="markers", name="runs",
+                    text=[f"run {r['run']}" for r in rows]),
+         go.Scatter(x=listed(ends), y=listed(z1 + slope * (ends - q1)), mode="lines",
+                    name="quartile line",
+                    line={"dash": "dash", "color": "black"})],
+        "externally studentized residual", "normal % probability",
+        yaxis={"tickvals": stats.norm.ppf(np.array(NORMAL_TICKS_PERCENT) / 100).tolist(),
+               "ticktext": [str(p) for p in NORMAL_TICKS_PERCENT]})
+
+
+def outlier_limit(output: dict, alpha: float = 0.05) -> float | None:
+    """The Bonferroni limit of an externally studentized residual: t(1 − α/2n; n − p − 1)."""
+    n, p = len(output["diagnostics"]), parameter_count(output)
+    if n - p - 1 < 1:
+        return None
+    return float(stats.t.ppf(1 - alpha / (2 * n), n - p - 1))
+
+
+def _limit_lines(limit: float | None, x: list) -> list:
+    if limit is None:
+        return []
+    ends = [min(x), max(x)]
+    return [go.Scatter(x=ends, y=[sign * limit] * 2, mode="lines", showlegend=sign > 0,
+                       name=f"outlier limit ±{limit:.3g}", line={"dash": "dot", "color": "red"})
+            for sign in (1, -1)]
+
+
+def residual_figures(output: dict) -> list[Figure]:
+    """Studentized residuals against the predicted values and against the run order."""
+    rows = output["diagnostics"]
+    residual = [r["studentized_external"] for r in rows]
+    limit = outlier_limit(output)
+    figures = []
+    for name, title, x, label in (
+            ("residuals-predicted", "Residuals against predicted",
+             [r["predicted"] for r in rows], f"predicted {output['response']}"),
+            ("residuals-run", "Residuals against run order", [r["run"] for r in rows],
+             "run (in run order)")):
+        figures.append(_figure(name, title, [
+            go.Scatter(x=x, y=residual, mode="markers", name="runs",
+                       text=[f"run {r['run']}" for r in rows]), *_limit_lines(limit, x)],
+            label, "externally studentized residual"))
+    return figures
+
+
+def predicted_actual_figure(output: dict) -> Figure:
+    """Predicted against actual with the line of equality."""
+    rows = output["diagnostics"]
+    actual = [r["actual"] for r in rows]
+    predicted = [r["predicted"] for r in rows]
+    ends = [min(actual + predicted), max(actual + predicted)]
+    return _figure("predicted-actual", "Predicted against actual", [
+        go.Scatter(x=actual, y=predicted, mode="markers", name="runs",
+                   text=[f"run {r['run']}" for r in rows]),
+        go.Scatter(x=ends, y=ends, mode="lines", name="predicted = actual",
+                   line={"dash": "dash", "color": "black"})],
+        f"actual {output['response']}", f"predicted {output['response']}")
+
+
+def influence_figures(output: dict) -> list[Figure]:
+    """Cook's distance with the median of F(p, n − p), and leverage with 2p/n, by run."""
+    rows = output["diagnostics"]
+    n, p = len(rows), parameter_count(output)
+    runs = [r["run"] for r in rows]
+    figures = []
+    for name, title, key, limit, label in (
+            ("cooks-distance", "Cook's distance", "cooks_distance",
+             float(stats.f.ppf(0.5, p, n - p)) if n > p else None, "median of F(p, n − p)"),
+            ("leverage", "Leverage", "leverage", 2 * p / n, "2p/n")):
+        traces = [go.Bar(x=runs, y=[r[key] for r in rows], name=title)]
+        if limit is not None:
+            traces.append(go.Scatter(x=[min(runs), max(runs)], y=[limit, limit], mode="lines",
+                                     name=f"{label} = {limit:.3g}",
+                                     line={"dash": "dot", "color": "red"}))
+        figures.append(_figure(name, title, traces, "run (in run order)", title))
+    return figures
+
+
+def perturbation_figure(output: dict, letters: dict[str, str]) -> Figure:
+    """Each factor swept from −1 to +1 (coded) with the others at the reference point, the
+    design's centre."""
+    surface = coded_surface(output)
+    factors = output["factors"]
+    sweep = np.linspace(-1, 1, GRID_POINTS)
+    traces = []
+    for i, name in enumerate(factors):
+        points = np.zeros((len(sweep), len(factors)))
+        points[:, i] = sweep
+        traces.append(go.Scatter(x=listed(sweep), y=listed(surface.predict(points)),
+                                 mode="lines",
+                                 name=letters.get(name, name)))
+    return _figure("perturbation", "Perturbation (others at the design's centre)", traces,
+                   "deviation from the reference point (coded)", output["response"])
+
+
+def leading_pair(output: dict) -> tuple[str, str]:
+    """The two factors with the largest main-effect F values in the ANOVA."""
+    f_value = {r["source"]: r.get("f_value") or 0.0 for r in output["anova"]}
+    ranked = sorted(output["factors"], key=lambda f: -f_value.get(f, 0.0))
+    return ranked[0], ranked[1]
+
+
+def _grid(output: dict, levels: dict[str, Factor], pair: tuple[str, str]):
+    """Coded and actual axes of the pair, and ŷ over the grid (others at the centre)."""
+    factors = output["factors"]
+    coded = np.linspace(-1, 1, GRID_POINTS)
+    xa, xb = np.meshgrid(coded, coded)
+    points = np.zeros((xa.size, len(factors)))
+    points[:, factors.index(pair[0])] = xa.ravel()
+    points[:, factors.index(pair[1])] = xb.ravel()
+    z = coded_surface(output).predict(points).reshape(xa.shape)
+    return (levels[pair[0]].to_actual(coded), levels[pair[1]].to_actual(coded), z)
+
+
+def target_line(x: np.ndarray, y: np.ndarray, z: np.ndarray, target: float
+                ) -> tuple[list, list]:
+    """The contour ŷ = target on the grid (actual units), pieces separated by None."""
+    xs, ys = [], []
+    for piece in contourpy.contour_generator(x, y, z).lines(target):
+        xs += [*piece[:, 0].tolist(), None]
+        ys += [*piece[:, 1].tolist(), None]
+    return xs, ys
+
+
+def contour_figure(output: dict, levels: dict[str, Factor], letters: dict[str, str],
+                   units: dict[str, str], runs: list[dict], target: float | None) -> Figure:
+    """Contours of ŷ over the leading pair in actual units, the other factors at the centre,
+    with the design points and the target's contour line."""
+    pair = leading_pair(output)
+    x, y, z = _grid(output, levels, pair)
+    traces = [go.Contour(x=listed(x), y=listed(y), z=listed(z), colorscale="Viridis",
+                         name=output["response"],
+                         contours={"showlabels": True}, colorbar={"title": output["response"]}),
+              go.Scatter(x=[r["actual"][pair[0]] for r in runs],
+                         y=[r["actual"][pair[1]] for r in runs], mode="markers",
+                         name="design points", marker={"color": "white", "size": 8,
+                                                       "line": {"color": "black", "width": 1}})]
+    if target is not None:
+        xs, ys = target_line(x, y, z, target)
+        traces.append(go.Scatter(x=xs, y=ys, mode="lines", name=f"target {target:.4g}",
+                                 line={"color": "red", "width": 3}))
+    return _figure("contour", f"Contours of {output['response']}: "
+                   f"{letters[pair[0]]} and {letters[pair[1]]}, others at the centre", traces,
+                   _axis(pair[0], letters, units), _axis(pair[1], letters, units),
+                   height=500)
+
+
+def _axis(name: str, letters: dict[str, str], units: dict[str, str]) -> str:
+    unit = units.get(name)
+    return f"{letters[name]}: {name}" + (f" [{unit}]" if unit else "")
+
+
+def surface_figure(output: dict, levels: dict[str, Factor], letters: dict[str, str],
+                   units: dict[str, str]) -> Figure:
+    """The 3-D response surface over the leading pair in actual units."""
+    pair = leading_pair(output)
+    x, y, z = _grid(output, levels, pair)
+    figure = go.Figure([go.Surface(x=listed(x), y=listed(y), z=listed(z), colorscale="Viridis",
+                                   colorbar={"title": output["response"]})])
+    figure.update_layout(title=f"Response surface of {output['response']}: "
+                               f"{letters[pair[0]]} and {letters[pair[1]]}, others at the "
+                               "centre", height=520, margin={"t": 50},
+                         scene={"xaxis": {"title": _axis(pair[0], letters, units),
+                                          "exponentformat": "power"},
+                                "yaxis": {"title": _axis(pair[1], letters, units),
+                                          "exponentformat": "power"},
+                                "zaxis": {"title": output["response"]}})
+    return Figure("surface", figure.layout.title.text, plotly.io.to_json(figure))
+
+
+def pareto_figure(output: dict, letters: dict[str, str]) -> Figure:
+    """|t| of each effect, largest on top, with the t and Bonferroni limits."""
+    effects = sorted((e for e in output["effects"] if e.get("t_value") is not None),
+                     key=lambda e: abs(e["t_value"]))
+    names = [letters.get(e["term"], e["term"]) for e in effects]
+    traces = [go.Bar(x=[abs(e["t_value"]) for e in effects], y=names, orientation="h",
+                     marker={"color": ["#c0392b" if e["effect"] > 0 else "#2471a3"
+                                       for e in effects]}, name="|t| (red +, blue −)")]
+    for key, label, dash in (("t_limit", "t limit", "dash"),
+                             ("bonferroni_limit", "Bonferroni limit", "dot")):
+        value = output["pareto"].get(key)
+        if value is not None:
+            traces.append(go.Scatter(x=[value, value], y=[names[0], names[-1]], mode="lines",
+                                     name=f"{label} {value:.3g}",
+                                     line={"dash": dash, "color": "black"}))
+    return _figure("pareto", "Pareto chart of |t| with the t and Bonferroni limits", traces,
+                   "|t| of the effect", "effect")
+
+
+def half_normal_figure(output: dict, letters: dict[str, str]) -> Figure:
+    """Half-normal plot of |effect| with the line that effects of pure error follow,
+    |effect| = σ·quantile through the origin: σ the standard error of an effect (twice a
+    coefficient's), or Lenth's pseudo standard error of a saturated design."""
+    rows = sorted(output["half_normal"], key=lambda r: r["abs_effect"])
+    magnitude = np.array([r["abs_effect"] for r in rows])
+    lenth = output.get("lenth")
+    pse = lenth["pse"] if lenth else 2 * output["effects"][0]["std_error"]
+    top = max(r["half_normal_quantile"] for r in rows)
+    significant = set(output["significant"].get("p-value") or [])
+    return _figure("half-normal", "Half-normal plot of the effects", [
+        go.Scatter(x=listed(magnitude), y=[r["half_normal_quantile"] for r in rows],
+                   mode="markers+text", name="effects",
+                   text=[letters.get(r["term"], r["term"]) if r["term"] in significant else ""
+                         for r in rows], textposition="middle right",
+                   hovertext=[r["term"] for r in rows],
+                   marker={"color": ["grey" if r["is_dummy"] else "#c0392b" for r in rows]}),
+        go.Scatter(x=[0, pse * top], y=[0, top], mode="lines",
+                   name=f"pure error (σ of an effect {pse:.3g})",
+                   line={"dash": "dash", "color": "black"})],
+        "|effect|", "half-normal quantile")
+
+
+def ascent_figure(output: dict) -> Figure:
+    """The response along the steepest-ascent path, steps numbered from 1."""
+    steps = output["steps"]
+    response = output["response"]
+    return _figure("ascent", "Response along the path", [
+        go.Scatter(x=[s["step"] for s in steps], y=[s[response] for s in steps],
+                   mode="lines+markers", name=response)], "step of the path", response)
+
+
+def ramp_figures(output: dict) -> list[Figure]:
+    """Each goal's desirability ramp (Derringer–Suich) over its limits, with the best
+    solution's predicted value marked."""
+    figures = []
+    best = output["solutions"][0] if output["solutions"] else None
+    for g in output["goals"]:
+        goal = Goal(g["response"], g["goal"], g["lower"], g["upper"], g.get("target"),
+                    g.get("weight_lower", 1.0), g.get("weight_upper", 1.0),
+                    g.get("importance", 3.0))
+        margin = 0.1 * (goal.upper - goal.lower)
+        y = np.linspace(goal.lower - margin, goal.upper + margin, 201)
+        traces = [go.Scatter(x=listed(y), y=listed(goal.desirability(y)), mode="lines",
+                             name="desirability")]
+        if best is not None:
+            value = best["predicted"][goal.response]
+            traces.append(go.Scatter(x=[value], y=listed(goal.desirability([value])),
+                                     mode="markers",
+                                     name=f"solution 1: {value:.4g}",
+                                     marker={"size": 11, "color": "red"}))
+        figures.append(_figure(f"ramp-{goal.response}", f"Desirability ramp of "
+                               f"{goal.response} ({goal.kind})", traces, goal.response,
+                               "desirability", height=300))
+    return figures
+
+
+def analysis_figures(output: dict, levels: list[Factor], letters: dict[str, str],
+                     units: dict[str, str], runs: list[dict],
+                     target: float | None) -> list[Figure]:
+    """Every figure the analysis supports, in the order a report shows them."""
+    if "solutions" in output:
+        return ramp_figures(output)
+    if output["design"] == "steepest-ascent":
+        return [ascent_figure(output)]
+    if output["design"] == "plackett-burman":
+        return [pareto_figure(output, letters), half_normal_figure(output, letters)]
+    by_name = {f.name: f for f in levels}
+    figures = [normal_probability_figure(output), *residual_figures(output),
+               predicted_actual_figure(output), *influence_figures(output),
+               perturbation_figure(output, letters)]
+    if len(output["factors"]) >= 2:
+        figures += [contour_figure(output, by_name, letters, units, runs, target),
+                    surface_figure(output, by_name, letters, units)]
+    return figures

@@ -1,0 +1,312 @@
+"""The web app (service/api/pages.py) on a real uvicorn server guarded by a token, with the
+stand-in simulator: the login and its session cookie, the pages' content, the upload
+preview that stores nothing until asked; and a user's journey in headless Chromium with
+no console error and no request leaving the host."""
+
+import io
+import re
+from urllib.parse import urlsplit
+
+import httpx
+import numpy as np
+import pandas as pd
+import pytest
+
+from service.api.session import COOKIE
+from tests.service.browser import chromium, console_errors, requested_urls, screenshot
+from tests.service.server import STUDY, start_server, wait_done
+
+TOKEN = "s3cret"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+API = "/api/v1"
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    process, base = start_server(tmp_path_factory.mktemp("pages"),
+                                 env={"BONDCAL_API_TOKEN": TOKEN,
+                                      "BONDCAL_STANDIN_DELAY_S": "0.3"})
+    yield base
+    process.terminate()
+    process.wait(timeout=30)
+
+
+def create(base: str, path: str, body: dict) -> dict:
+    reply = httpx.post(f"{base}{API}{path}", json=body, headers=AUTH, timeout=30)
+    assert reply.status_code == 201, reply.text
+    return reply.json()
+
+
+@pytest.fixture(scope="module")
+def external(server):
+    """An external study with a Box–Behnken design of three factors, nothing uploaded."""
+    study = create(server, "/studies", {**STUDY, "name": "external stem",
+                                        "simulator": "external",
+                                        "specimen": {"diameter_m": 0.008, "length_m": 0.048},
+                                        "measured": {"Fb_N": 628.0}})
+    design = create(server, f"/studies/{study['id']}/designs",
+                    {"kind": "box-behnken", "factors": ["A", "B", "C"]})
+    return study, design
+
+
+def plane_n(a, b, c):
+    """The force the filled sheets hold, before their noise: a plane in coded values."""
+    return 600 + 50 * a - 20 * b + 5 * c
+
+
+def filled_sheet(base: str, design_id: int, rows: slice = slice(None),
+                 noise_n: float = 0.0) -> bytes:
+    """The design's CSV run sheet with Fb_N filled in (the plane, plus Gaussian noise of
+    ``noise_n``, seeded) on ``rows``; the others left empty."""
+    sheet = pd.read_csv(io.BytesIO(httpx.get(f"{base}{API}/designs/{design_id}/runs",
+                                             params={"format": "csv"}, headers=AUTH).content))
+    force = plane_n(sheet["A (coded)"], sheet["B (coded)"], sheet["C (coded)"]) \
+        + noise_n * np.random.default_rng(7).standard_normal(len(sheet))
+    sheet["Fb_N"] = None
+    sheet.loc[sheet.index[rows], "Fb_N"] = force[rows]
+    return sheet.to_csv(index=False).encode()
+
+
+def logged_in(base: str) -> httpx.Client:
+    reply = httpx.post(f"{base}/login", data={"token": TOKEN, "next": "/"})
+    assert reply.status_code == 303
+    return httpx.Client(base_url=base, cookies=reply.cookies, timeout=30)
+
+
+def test_a_page_without_the_session_goes_to_the_login_form_and_back(server, external):
+    study, _ = external
+    reply = httpx.get(f"{server}/studies/{study['id']}?tab=1")
+    assert reply.status_code == 303
+    assert reply.headers["location"] == f"/login?next=/studies/{study['id']}%3Ftab%3D1"
+    form = httpx.get(f"{server}{reply.headers['location']}")
+    assert form.status_code == 200
+    assert f'name="next" value="/studies/{study["id"]}?tab=1"' in form.text
+    login = httpx.post(f"{server}/login", data={"token": TOKEN, "next": f"/studies/{study['id']}"})
+    assert login.status_code == 303 and login.headers["location"] == f"/studies/{study['id']}"
+    cookie = login.headers["set-cookie"]
+    assert "HttpOnly" in cookie and "samesite=strict" in cookie.lower()
+    assert TOKEN not in cookie
+
+
+def test_a_wrong_token_is_named_next_to_the_field_and_sets_no_cookie(server):
+    reply = httpx.post(f"{server}/login", data={"token": "s3creT", "next": "/"})
+    assert reply.status_code == 401
+    assert "set-cookie" not in reply.headers
+    assert re.search(r'id="token"[^>]*aria-describedby="token-error"', reply.text)
+    assert 'id="token-error">this is not the service&#39;s API token' in reply.text
+
+
+@pytest.mark.parametrize("target", ["https://evil.invalid/", "//evil.invalid/x", "/\\evil"])
+def test_the_login_goes_on_only_to_a_path_of_this_site(server, target):
+    reply = httpx.post(f"{server}/login", data={"token": TOKEN, "next": target})
+    assert reply.status_code == 303 and reply.headers["location"] == "/"
+
+
+def test_a_form_posted_from_another_site_is_refused(server):
+    reply = httpx.post(f"{server}/login", data={"token": TOKEN, "next": "/"},
+                       headers={"Origin": "https://evil.invalid"})
+    assert reply.status_code == 403 and "evil.invalid" in reply.json()["detail"]
+    assert "set-cookie" not in reply.headers
+
+
+def test_the_session_cookie_opens_the_api_and_a_forged_one_does_not(server):
+    client = logged_in(server)
+    assert client.get(f"{API}/studies").status_code == 200
+    forged = httpx.get(f"{server}{API}/studies", cookies={COOKIE: "0" * 64})
+    assert forged.status_code == 401
+    assert client.post("/logout").headers["location"] == "/login"
+
+
+def test_the_study_page_shows_its_factors_units_and_settings_not_a_dict(server, external):
+    study, design = external
+    page = logged_in(server).get(f"/studies/{study['id']}").text
+    for factor in STUDY["factors"]:
+        assert f"<td>{factor['name']}</td><td>{factor['unit']}</td>" in page
+    assert "<dt>diameter_m</dt><dd>0.008</dd>" in page
+    assert "<dt>Fb_N</dt><dd>628</dd>" in page
+    assert "{&#39;" not in page and "{'" not in page  # no Python dict printed
+    assert f'href="/designs/{design["id"]}"' in page
+
+
+def test_the_upload_preview_stores_nothing_until_asked(server, external):
+    _, design = external
+    client = logged_in(server)
+    sheet = filled_sheet(server, design["id"], slice(0, 5))
+    preview = client.post(f"/designs/{design['id']}/upload",
+                          files={"sheet": ("filled.csv", sheet, "text/csv")})
+    assert preview.status_code == 200, preview.text
+    assert "5 new results to store, 0 the same as stored, 10 runs left empty" in preview.text
+    assert httpx.get(f"{server}{API}/designs/{design['id']}", headers=AUTH
+                     ).json()["counts"] == {"queued": 15}
+    encoded = re.search(r'name="sheet_b64" value="([^"]+)"', preview.text).group(1)
+    stored = client.post(f"/designs/{design['id']}/upload/store", data={"sheet_b64": encoded})
+    assert stored.status_code == 303
+    assert stored.headers["location"] == f"/designs/{design['id']}?stored=5"
+    assert httpx.get(f"{server}{API}/designs/{design['id']}", headers=AUTH
+                     ).json()["counts"] == {"queued": 10, "succeeded": 5}
+    again = client.post(f"/designs/{design['id']}/upload",
+                        files={"sheet": ("filled.csv", sheet, "text/csv")})
+    assert "0 new results to store, 5 the same as stored" in again.text
+    assert 'id="store"' not in again.text
+
+
+def test_a_bad_sheet_is_previewed_with_its_problems_and_no_store_button(server, external):
+    _, design = external
+    text = filled_sheet(server, design["id"]).decode()
+    header, first, *rest = text.splitlines()
+    cells = first.split(",")
+    cells[-1] = "lots"
+    bad = "\n".join([header, ",".join(cells), *rest]).encode()
+    reply = logged_in(server).post(f"/designs/{design['id']}/upload",
+                                   files={"sheet": ("bad.csv", bad, "text/csv")})
+    assert reply.status_code == 422
+    assert re.search(r"column Fb_N: .*lots", reply.text), reply.text
+    assert 'id="store"' not in reply.text
+
+
+def test_an_unknown_id_is_a_404(server):
+    reply = logged_in(server).get("/designs/999999")
+    assert reply.status_code == 404 and "design 999999 does not exist" in reply.text
+
+
+def on_host(urls: list[str], base: str) -> list[str]:
+    """The URLs that leave the server's host (data: URLs stay)."""
+    host = urlsplit(base).netloc
+    return [u for u in urls if not u.startswith("data:") and urlsplit(u).netloc != host]
+
+
+def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server, tmp_path):
+    """Log in; the studies list; a study; an external design's sheet uploaded through the
+    file field, previewed and stored; its analysis, with the figures checked by their data,
+    and an optimisation to the target; a simulated design whose status comes live through
+    the event stream; the API docs (Swagger UI). Each page: no console error, no request
+    off the host, a screenshot in test-artifacts/."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    study = create(server, "/studies", {**STUDY, "name": "journey stem",
+                                        "simulator": "external", "measured": {"Fb_N": 628.0}})
+    design = create(server, f"/studies/{study['id']}/designs",
+                    {"kind": "box-behnken", "factors": ["A", "B", "C"]})
+    simulated = create(server, "/studies", {**STUDY, "name": "simulated stem"})
+    sheet = tmp_path / "filled.csv"
+    sheet.write_bytes(filled_sheet(server, design["id"], noise_n=3.0))
+    problems = {}
+
+    def check(driver, name):
+        problems[name] = {"errors": console_errors(driver),
+                          "off_host": on_host(requested_urls(driver), server)}
+        assert screenshot(driver, f"pages-{name}").stat().st_size > 5_000
+
+    with chromium(tmp_path / "profile") as driver:
+        wait = WebDriverWait(driver, 30)
+        driver.get(f"{server}/studies/{study['id']}")
+        assert driver.current_url.startswith(f"{server}/login?next=")
+        driver.find_element(By.ID, "token").send_keys(TOKEN)
+        check(driver, "login")
+        driver.find_element(By.CSS_SELECTOR, "form.fields button").click()
+        wait.until(lambda d: d.current_url == f"{server}/studies/{study['id']}")
+        check(driver, "study")
+        driver.get(server + "/")
+        assert "journey stem" in driver.find_element(By.TAG_NAME, "table").text
+        check(driver, "studies")
+        driver.get(f"{server}/designs/{design['id']}")
+        driver.find_element(By.ID, "sheet").send_keys(str(sheet))
+        check(driver, "design-external")
+        driver.find_element(By.CSS_SELECTOR, "form.fields button").click()
+        wait.until(lambda d: d.find_elements(By.ID, "summary"))
+        assert driver.find_element(By.ID, "summary").text.startswith(
+            "15 new results to store")
+        check(driver, "upload-preview")
+        driver.find_element(By.ID, "store").click()
+        wait.until(lambda d: d.find_elements(By.ID, "stored"))
+        states = [r.text for r in driver.find_elements(By.CSS_SELECTOR, "#runs tbody tr")]
+        assert len(states) == 15 and all(" succeeded " in s for s in states)
+        check(driver, "design-stored")
+
+        assert driver.find_element(By.ID, "target").get_attribute("value") == "628"
+        driver.find_element(By.CSS_SELECTOR, "#analyse button").click()
+        wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, ".plot .main-svg")) >= 8)
+        contour = figure_data(driver, "contour")
+        analysis_id = int(driver.current_url.rsplit("/", 1)[1])
+        check(driver, "analysis")
+        driver.execute_script("document.getElementById('figure-contour').scrollIntoView()")
+        assert screenshot(driver, "pages-analysis-contour").stat().st_size > 5_000
+        driver.find_element(By.CSS_SELECTOR, "#optimise button").click()
+        wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, "#figure-ramp-Fb_N .main-svg"))
+        best = [c.text for c in driver.find_elements(By.CSS_SELECTOR,
+                                                     "#solutions tbody tr:first-child td")]
+        ramp = figure_data(driver, "ramp-Fb_N")
+        check(driver, "optimisation")
+
+        running = create(server, f"/studies/{simulated['id']}/designs",
+                         {"kind": "box-behnken", "factors": ["A", "B", "C", "H"]})
+        driver.get(f"{server}/designs/{running['id']}")
+        first = driver.find_element(By.ID, "status").get_attribute("data-finished")
+        wait.until(lambda d: d.find_element(By.ID, "status").get_attribute(
+            "data-finished") == "1")
+        assert first == "0"  # the page was loaded before the runs finished
+        assert wait_done(server, running["id"], headers=AUTH)["counts"] == {"succeeded": 27}
+        assert driver.find_element(By.ID, "counts").text == "succeeded: 27"
+        check(driver, "design-live")
+
+        driver.get(f"{server}/docs")
+        wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, ".opblock"))
+        assert any("/api/v1/studies" in e.text
+                   for e in driver.find_elements(By.CSS_SELECTOR, ".opblock-summary-path"))
+        check(driver, "docs")
+    assert problems == {name: {"errors": [], "off_host": []} for name in problems}
+    # the target line lies where the fitted model (C at its centre) predicts 628 N, and
+    # near where the plane behind the noisy sheet gives it
+    model = httpx.get(f"{server}{API}/analyses/{analysis_id}", headers=AUTH).json()
+    line = next(t for t in contour["data"] if t.get("name") == "target 628")
+    points = [(x, y) for x, y in zip(line["x"], line["y"], strict=True) if x is not None]
+    assert len(points) > 10
+    x, y = np.array(points).T
+    a, b = coded(STUDY["factors"][0], x), coded(STUDY["factors"][1], y)
+    at_line = {"A": a, "B": b, "C": np.zeros_like(a)}
+    assert np.allclose(polynomial(model["coefficients"]["coded"], at_line), 628.0, atol=0.05)
+    assert np.allclose(plane_n(a, b, 0.0), 628.0, atol=10.0)
+    # the best solution's settings give 628 N on the model
+    _, *settings, predicted, desirability = (superscripted(c) for c in best)
+    best_coded = {f["name"]: coded(f, v)
+                  for f, v in zip(STUDY["factors"][:3], settings, strict=True)}
+    assert predicted == pytest.approx(628, rel=1e-3) and desirability > 0.99
+    assert polynomial(model["coefficients"]["coded"], best_coded) == pytest.approx(628, abs=1.0)
+    # the ramp peaks at the target, 1, and falls to 0 at the limits it was given
+    curve = next(t for t in ramp["data"] if t["name"] == "desirability")
+    y, d = np.array(curve["x"]), np.array(curve["y"])
+    assert y[np.argmax(d)] == pytest.approx(628, abs=(y[1] - y[0]))
+    assert d.max() == pytest.approx(1.0, abs=0.02) and d.min() == 0.0
+
+
+def polynomial(coefficients: list[dict], coded_values: dict):
+    """A fitted model's ŷ from its coefficient records (``A``, ``A:B``, ``A^2`` terms)."""
+    total = 0.0
+    for c in coefficients:
+        value = c["estimate"]
+        if c["term"] != "Intercept":
+            for piece in c["term"].split(":"):
+                name, _, power = piece.partition("^")
+                value = value * coded_values[name] ** int(power or 1)
+        total = total + value
+    return total
+
+
+def figure_data(driver, name: str) -> dict:
+    """The Plotly figure a page drew in ``#figure-<name>``: its data, as the server sent."""
+    return driver.execute_script(
+        f"return JSON.parse(document.querySelector('#figure-{name} .plot').dataset.figure)")
+
+
+def coded(factor: dict, actual):
+    """A linear factor's coded value of ``actual``."""
+    mid, half = (factor["high"] + factor["low"]) / 2, (factor["high"] - factor["low"]) / 2
+    return (np.asarray(actual, dtype=float) - mid) / half
+
+
+def superscripted(text: str) -> float:
+    """A page's number back: ``9.81×10¹¹`` → 9.81e11."""
+    mantissa, _, exponent = text.partition("×10")
+    digits = exponent.translate(str.maketrans("⁻⁰¹²³⁴⁵⁶⁷⁸⁹", "-0123456789"))
+    return float(mantissa) * 10.0 ** int(digits or 0)

@@ -1,0 +1,63 @@
+"""Debian's headless Chromium for page tests: a driver that keeps the console log, and
+what a loaded page reports (console errors, the requests it made)."""
+
+import os
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
+ARTIFACTS = Path(os.environ.get("BONDCAL_TEST_ARTIFACTS",
+                                Path(__file__).resolve().parents[2] / "test-artifacts"))
+
+
+def browser_or_skip() -> None:
+    """Skip without Chromium and its driver, or fail where BONDCAL_REQUIRE_BROWSER is set."""
+    if os.path.exists(CHROMIUM) and os.path.exists(CHROMEDRIVER):
+        return
+    message = "Debian chromium and chromium-driver are not installed"
+    if os.environ.get("BONDCAL_REQUIRE_BROWSER"):
+        pytest.fail(message)
+    pytest.skip(message)
+
+
+@contextmanager
+def chromium(profile: Path, width: int = 1200, height: int = 900):
+    """A headless Chromium driver with a fresh profile, its console log kept, quit after."""
+    browser_or_skip()
+    from selenium import webdriver
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in ("--headless", "--no-sandbox", "--disable-gpu",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run", f"--window-size={width},{height}",
+                 f"--user-data-dir={profile}"):
+        options.add_argument(flag)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=webdriver.ChromeService(executable_path=CHROMEDRIVER),
+                              options=options)
+    try:
+        yield driver
+    finally:
+        driver.quit()
+
+
+def console_errors(driver) -> list[dict]:
+    """The console's errors since the last call (the log is drained by reading it)."""
+    return [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+
+
+def requested_urls(driver) -> list[str]:
+    """The page's own URL and every resource it loaded."""
+    return driver.execute_script(
+        "return [document.URL, ...performance.getEntriesByType('resource').map(e => e.name)]")
+
+
+def screenshot(driver, name: str) -> Path:
+    """Save the window as ``test-artifacts/<name>.png`` (BONDCAL_TEST_ARTIFACTS elsewhere)."""
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    path = ARTIFACTS / f"{name}.png"
+    driver.save_screenshot(str(path))
+    return path

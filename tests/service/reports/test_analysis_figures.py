@@ -1,0 +1,123 @@
+"""The analysis figures, checked by their data: a Box–Behnken fit of a known noise-free
+quadratic (so the fitted surface is the known one), a Plackett–Burman screening, an
+optimisation's ramps."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from doe.analysis import analyze_table, optimize_responses
+from doe.coding import Factor
+from doe.designs import box_behnken, plackett_burman
+from service.reports.analysis_figures import analysis_figures
+
+LEVELS = [Factor("A", 1e11, 3e11), Factor("B", 10.0, 20.0), Factor("C", 0.1, 0.5)]
+LETTERS = {"A": "A", "B": "B", "C": "C"}
+UNITS = {"A": "N/m^3", "B": "Pa", "C": "m"}
+
+
+def known(a, b, c):
+    return 500 + 60 * a - 25 * b + 4 * c + 9 * a * b - 15 * a**2 + 6 * b**2
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    design = box_behnken(["A", "B", "C"], center_points=3)
+    table = design.coded.copy()
+    rng = np.random.default_rng(3)
+    table["y"] = known(table.A, table.B, table.C) + 1e-3 * rng.standard_normal(len(table))
+    output = analyze_table(table, "y", ["A", "B", "C"], "box-behnken", None, LEVELS,
+                           units="coded", target=520.0)
+    runs = [{"actual": {f.name: float(f.to_actual(row[f.name])) for f in LEVELS}}
+            for _, row in table.iterrows()]
+    figures = analysis_figures(output, LEVELS, LETTERS, UNITS, runs, 520.0)
+    return output, {f.name: json.loads(f.json) for f in figures}
+
+
+def coded(factor: Factor, actual):
+    return factor.to_coded(np.asarray(actual, dtype=float))
+
+
+def test_a_fitted_surface_has_the_design_expert_diagnostic_set(fitted):
+    _, figures = fitted
+    assert list(figures) == ["normal-probability", "residuals-predicted", "residuals-run",
+                             "predicted-actual", "cooks-distance", "leverage", "perturbation",
+                             "contour", "surface"]
+
+
+def test_the_target_contour_lies_where_the_known_surface_gives_the_target(fitted):
+    _, figures = fitted
+    line = next(t for t in figures["contour"]["data"] if t["name"] == "target 520")
+    points = np.array([(x, y) for x, y in zip(line["x"], line["y"], strict=True)
+                       if x is not None])
+    assert len(points) > 20
+    a, b = coded(LEVELS[0], points[:, 0]), coded(LEVELS[1], points[:, 1])
+    assert np.allclose(known(a, b, 0.0), 520.0, atol=0.05)
+    # the axes are in actual units, and the design points are drawn
+    contour = figures["contour"]["data"][0]
+    assert contour["x"][0] == pytest.approx(1e11) and contour["x"][-1] == pytest.approx(3e11)
+    assert figures["contour"]["layout"]["xaxis"]["title"]["text"] == "A: A [N/m^3]"
+    design = next(t for t in figures["contour"]["data"] if t["name"] == "design points")
+    assert len(design["x"]) == 15
+
+
+def test_the_surface_and_the_perturbation_curves_follow_the_known_surface(fitted):
+    _, figures = fitted
+    surface = figures["surface"]["data"][0]
+    a = coded(LEVELS[0], surface["x"])
+    b = coded(LEVELS[1], surface["y"])
+    grid_a, grid_b = np.meshgrid(a, b)
+    assert np.allclose(surface["z"], known(grid_a, grid_b, 0.0), atol=0.01)
+    for trace, along in zip(figures["perturbation"]["data"], ("A", "B", "C"), strict=True):
+        x = np.array(trace["x"])
+        point = {name: (x if name == along else 0.0) for name in ("A", "B", "C")}
+        assert np.allclose(trace["y"], known(point["A"], point["B"], point["C"]), atol=0.01)
+
+
+def test_residual_and_influence_figures_carry_the_fit_and_their_limits(fitted):
+    output, figures = fitted
+    n, p = 15, 10
+    residuals = sorted(r["studentized_external"] for r in output["diagnostics"])
+    assert figures["normal-probability"]["data"][0]["x"] == pytest.approx(residuals)
+    limit = stats.t.ppf(1 - 0.05 / (2 * n), n - p - 1)
+    assert figures["residuals-run"]["data"][1]["y"] == pytest.approx([limit, limit])
+    assert figures["leverage"]["data"][1]["y"] == pytest.approx([2 * p / n] * 2)
+    assert figures["cooks-distance"]["data"][1]["y"] == pytest.approx(
+        [stats.f.ppf(0.5, p, n - p)] * 2)
+
+
+def test_a_screening_has_a_pareto_chart_and_a_half_normal_line_of_pure_error():
+    names = list("ABCDEF")  # five columns of the 12 runs left for error
+    design = plackett_burman(names, n_runs=12)
+    table = design.coded.copy()
+    table["y"] = 100 + 10 * table.A - 6 * table.C \
+        + np.random.default_rng(1).normal(0, 1.0, 12)
+    output = analyze_table(table, "y", names, "plackett-burman")
+    pareto, half = analysis_figures(output, [], dict(zip(names, names, strict=True)), {},
+                                    [], None)
+    pareto, half = json.loads(pareto.json), json.loads(half.json)
+    limits = {t["name"].split(" ")[0]: t["x"][0] for t in pareto["data"][1:]}
+    assert limits == {"t": pytest.approx(output["pareto"]["t_limit"]),
+                      "Bonferroni": pytest.approx(output["pareto"]["bonferroni_limit"])}
+    line = half["data"][1]
+    sigma_effect = 2 * output["effects"][0]["std_error"]
+    assert line["x"][0] == 0 and line["y"][0] == 0
+    assert line["x"][1] / line["y"][1] == pytest.approx(sigma_effect)
+    labelled = {t for t in half["data"][0]["text"] if t}
+    assert labelled == set(output["significant"]["p-value"]) == {"A", "C"}
+
+
+def test_an_optimisation_has_a_ramp_per_goal_peaking_at_its_target():
+    design = box_behnken(["A", "B", "C"], center_points=3)
+    table = design.coded.copy()
+    table["y"] = known(table.A, table.B, table.C)
+    output = optimize_responses(table, [{"response": "y", "goal": "target", "target": 520.0,
+                                         "lower": 480.0, "upper": 560.0}], ["A", "B", "C"],
+                                "box-behnken", None, LEVELS, 16, 0, 5, units="coded")
+    (ramp,) = analysis_figures(output, LEVELS, LETTERS, UNITS, [], None)
+    curve, marker = json.loads(ramp.json)["data"]
+    y, d = np.array(curve["x"]), np.array(curve["y"])
+    assert np.interp([480.0, 520.0, 560.0], y, d) == pytest.approx([0.0, 1.0, 0.0], abs=0.01)
+    assert marker["x"][0] == pytest.approx(output["solutions"][0]["predicted"]["y"])
