@@ -20,7 +20,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, StreamingResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from pydantic import ValidationError
-from sqlalchemy.exc import IntegrityError, OperationalError
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from doe.analysis import analyze_table
@@ -29,7 +29,7 @@ from doe.dataset import numeric_table, split_columns
 from doe.errors import DataError, DoeError, Problem
 from service.api.analyses import analyse_design, optimise_design
 from service.api.assets import mount_assets, swagger_page
-from service.api.designs import build_design
+from service.api.creation import create_design, create_study
 from service.api.downloads import csv_download, csv_text_download, file_download
 from service.api.pages import pages_router
 from service.api.problems import (
@@ -74,7 +74,6 @@ from storage import campaigns, corrections, studies
 from storage.database import Database
 from storage.migrate import upgrade
 from storage.queue import RunQueue
-from storage.studies import FactorSpec
 
 Id = Annotated[int, Path(ge=1, le=2**63 - 1, description="a positive 64-bit id")]
 BEARER = HTTPBearer(auto_error=False,
@@ -221,15 +220,8 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         return {"status": "ok"}
 
     @app.post(f"{api}/studies", status_code=201, dependencies=guard)
-    def create_study(body: StudyIn):
-        try:
-            study_id = studies.create_study(
-                database, body.name, [FactorSpec(f.name, f.low, f.high, f.scale, f.unit)
-                                      for f in body.factors],
-                body.material, body.specimen, body.rig, body.measured, body.simulator)
-        except IntegrityError:
-            raise HTTPException(409, f"a study named {body.name!r} exists already") from None
-        return studies.get_study(database, study_id)
+    def new_study(body: StudyIn):
+        return create_study(database, body)
 
     @app.get(f"{api}/studies", dependencies=guard)
     def list_studies(limit: int = Query(50, ge=1, le=500),
@@ -242,10 +234,8 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         return found(studies.get_study(database, study_id), "study", study_id)
 
     @app.post(f"{api}/studies/{{study_id}}/designs", status_code=201, dependencies=guard)
-    def create_design(study_id: Id, body: DesignIn):
-        study = found(studies.get_study(database, study_id), "study", study_id)
-        design_id = studies.create_design(database, study_id, build_design(body, study))
-        return studies.get_design(database, design_id)
+    def new_design(study_id: Id, body: DesignIn):
+        return create_design(database, study_id, body)
 
     @app.get(f"{api}/studies/{{study_id}}/designs", dependencies=guard)
     def list_designs(study_id: Id):

@@ -23,9 +23,23 @@ from doe.analysis import MODELS
 from doe.designs import default_factor_names
 from doe.errors import DataError, DoeError
 from service.api.analyses import analyse_design, design_levels, optimise_design
+from service.api.creation import create_design, create_study
+from service.api.forms import (
+    DESIGN_FIELDS,
+    NEW_FACTOR_ROWS,
+    STUDY_SECTIONS,
+    design_request,
+    field_errors,
+    message_of,
+    number_field,
+    problem_fields,
+    study_errors,
+    study_request,
+    validated,
+)
 from service.api.problems import token_equals
 from service.api.runsheets import actual_header, response_names
-from service.api.schemas import DesignOptimisationIn
+from service.api.schemas import DesignIn, DesignOptimisationIn, StudyIn
 from service.api.session import COOKIE, has_session, session_value
 from service.api.uploads import plan_upload, store_upload
 from service.reports.analysis_figures import analysis_figures
@@ -41,12 +55,11 @@ TEMPLATES = jinja2.Environment(
 
 
 def number(value) -> str:
-    """A value as a page shows it: four significant digits, an em dash for none."""
-    if value is None:
-        return "—"
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    """A value as a page shows it: a number to four significant digits (powers of ten as
+    ×10ⁿ), an em dash for none, anything else as text."""
+    if isinstance(value, bool) or not isinstance(value, int | float | None):
         return str(value)
-    return f"{value:.4g}" if isinstance(value, float) else str(value)
+    return significant(value)
 
 
 TEMPLATES.filters["number"] = number
@@ -97,39 +110,6 @@ def fit_rows(fit: dict) -> list[tuple[str, object, str | None]]:
     """The fit statistics as (label, value, why it is blank) rows, Design-Expert's order."""
     return [(label, fit.get(key), None if fit.get(key) is not None else why or "undefined")
             for key, label, why in FIT_STATISTICS if key in fit]
-
-
-def number_field(text: str, name: str, errors: dict[str, str]) -> float | None:
-    """A form's number field: None when blank; a message in ``errors`` when not a number."""
-    if not text.strip():
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        errors[name] = f"{text!r} is not a number"
-        return None
-    if value != value or value in (float("inf"), float("-inf")):
-        errors[name] = "must be a finite number"
-        return None
-    return value
-
-
-def field_errors(error: ValidationError, fields: tuple[str, ...]) -> dict[str, str]:
-    """A request body's validation errors by form field: the field the location names,
-    else the one the message starts with (``target: …``), else the first."""
-    found: dict[str, str] = {}
-    for e in error.errors():
-        message = str(e["msg"]).removeprefix("Value error, ")
-        named = [str(p) for p in e["loc"] if str(p) in fields]
-        prefix = message.split(":", 1)[0].split(",")[0].strip()
-        field = named[-1] if named else prefix if prefix in fields else fields[0]
-        found.setdefault(field, message)
-    return found
-
-
-def message_of(error: Exception) -> str:
-    """The text of a DoeError or an HTTP error, for showing next to a field."""
-    return str(error.detail) if isinstance(error, HTTPException) else str(error)
 
 
 def safe_next(target: str | None) -> str:
@@ -189,7 +169,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
         reply = RedirectResponse(safe_next(next), status_code=303)
         if token:
             reply.set_cookie(COOKIE, session_value(token), httponly=True, samesite="strict",
-                             path="/")
+                             path="/", secure=request.url.scheme == "https")
         return reply
 
     @router.post("/logout")
@@ -208,19 +188,68 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
                       campaigns=[campaign_status(database, c)
                                  for c in campaigns.list_campaigns(database)])
 
+    @router.get("/studies/new")
+    def new_study_form(request: Request):
+        signed_in(request)
+        return render("study_new.html.j2", request, form={"simulator": "dem_core"}, errors={},
+                      rows=NEW_FACTOR_ROWS)
+
+    @router.post("/studies/new")
+    async def new_study(request: Request):
+        """Create a study from the form (the API's validation), then show it."""
+        signed_in(request)
+        same_origin(request)
+        form = {k: v for k, v in (await request.form()).items() if isinstance(v, str)}
+        body, errors, rows = study_request(form)
+        valid, errors = validated(StudyIn, body, errors, lambda e: study_errors(e, rows))
+        if valid is not None and not errors:
+            try:
+                study = create_study(database, valid)
+                return RedirectResponse(f"/studies/{study['id']}", status_code=303)
+            except HTTPException as err:
+                errors["name"] = message_of(err)
+        return render("study_new.html.j2", request, status_code=422, form=form, errors=errors,
+                      rows=max(NEW_FACTOR_ROWS, len(rows) + 2, max(rows, default=0) + 3))
+
+    def study_context(study_id: int) -> dict:
+        study = found(studies.get_study(database, study_id), "study", study_id)
+        return {"study": study,
+                "designs": [studies.get_design(database, d)
+                            for d in studies.design_ids(database, study_id)],
+                "sections": {name: settings_rows(study[name]) for name in STUDY_SECTIONS},
+                "legend": factor_legend(study, [f["name"] for f in study["factors"]]),
+                "campaigns": [campaign_status(database, c)
+                              for c in campaigns.list_campaigns(database, study_id)]}
+
     @router.get("/studies/{study_id}")
     def study_page(request: Request, study_id: int):
         signed_in(request)
-        study = found(studies.get_study(database, study_id), "study", study_id)
-        designs = [studies.get_design(database, d)
-                   for d in studies.design_ids(database, study_id)]
-        sections = {name: settings_rows(study[name])
-                    for name in ("specimen", "rig", "material", "measured")}
-        return render("study.html.j2", request, study=study, designs=designs,
-                      sections=sections,
-                      legend=factor_legend(study, [f["name"] for f in study["factors"]]),
-                      campaigns=[campaign_status(database, c)
-                                 for c in campaigns.list_campaigns(database, study_id)])
+        context = study_context(study_id)
+        defaults = {"kind": "box-behnken", "center_points": "3", "n_steps": "5", "seed": "0",
+                    "factors": [f["name"] for f in context["study"]["factors"]]}
+        return render("study.html.j2", request, design_form=defaults, errors={}, **context)
+
+    @router.post("/studies/{study_id}/designs")
+    async def new_design(request: Request, study_id: int):
+        """Create a design from the study page's form (the API's validation), then show
+        it."""
+        signed_in(request)
+        same_origin(request)
+        form = await request.form()
+        body, errors = design_request(form)
+        valid, errors = validated(DesignIn, body, errors,
+                                  lambda e: field_errors(e, DESIGN_FIELDS))
+        if valid is not None and not errors:
+            try:
+                design = create_design(database, study_id, valid)
+                return RedirectResponse(f"/designs/{design['id']}", status_code=303)
+            except DataError as err:
+                errors = problem_fields(err, DESIGN_FIELDS)
+            except DoeError as err:
+                errors = {"kind": str(err)}
+        shown = {k: form.get(k, "") for k in DESIGN_FIELDS} | {"factors": form.getlist("factors")}
+        return render("study.html.j2", request, status_code=422,
+                      **study_context(study_id), design_form=shown, errors=errors)
 
     def design_context(design_id: int) -> dict:
         design = found(studies.get_design(database, design_id), "design", design_id)

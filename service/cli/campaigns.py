@@ -31,7 +31,7 @@ import httpx
 import yaml
 
 from service.cli.client import API, ClientError, patiently, request_json
-from service.cli.options import add_client_options, client_command
+from service.cli.options import add_client_options, add_interval_option, client_command
 from storage.models import FINISHED_STATES
 
 
@@ -338,6 +338,7 @@ def add_commands(sub) -> None:
     calibrate.add_argument("file", help="campaign file: a 'study' and a 'campaign' mapping")
     calibrate.add_argument("--output", help="folder for report.html, report.json and CSVs")
     add_client_options(calibrate)
+    add_interval_option(calibrate)
     calibrate.set_defaults(handler=cmd_calibrate, interval=2.0)
     found = sub.add_parser("discrepancy", help="find where a calibrated model disagrees with "
                                                "more measurements, name the missing effect, "
@@ -347,10 +348,14 @@ def add_commands(sub) -> None:
                                     "POST /studies/{id}/discrepancies)")
     found.add_argument("--output", help="folder for report.html, report.json and CSVs")
     add_client_options(found)
+    add_interval_option(found)
     found.set_defaults(handler=cmd_discrepancy, interval=2.0)
-    report = sub.add_parser("report", help="a campaign's report")
-    report.add_argument("campaign_id", type=int)
-    report.add_argument("--format", choices=("html", "json", "csv"), default="html")
+    report = sub.add_parser("report", help="write a campaign's report from a running service "
+                                           "(HTML, JSON or CSV tables)")
+    report.add_argument("campaign_id", type=int, help="the campaign to report")
+    report.add_argument("--format", choices=("html", "json", "csv"), default="html",
+                        help="html: report.html; json: report.json; csv: one file per "
+                             "table (default html)")
     report.add_argument("--output", default=".", help="folder to write into (default .)")
     add_client_options(report)
     report.set_defaults(handler=cmd_report)

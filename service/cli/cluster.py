@@ -85,8 +85,10 @@ def cmd_health(args) -> int:
 def add_commands(sub) -> None:
     """Register ``scheduler``, ``worker`` and ``health`` on the ``bondcal`` parser."""
     scheduler = sub.add_parser("scheduler", help="a Dask scheduler for bondcal workers")
-    scheduler.add_argument("--host", default="127.0.0.1")
-    scheduler.add_argument("--port", type=int, default=8786)
+    scheduler.add_argument("--host", default="127.0.0.1",
+                           help="address to listen on (default 127.0.0.1; beyond loopback "
+                                "TLS is required)")
+    scheduler.add_argument("--port", type=int, default=8786, help="port (default 8786)")
     scheduler.set_defaults(handler=cmd_scheduler)
     worker = sub.add_parser("worker", help="Dask worker processes for a bondcal scheduler")
     worker.add_argument("scheduler", help="tls://HOST:PORT (tcp:// on loopback only)")
@@ -94,6 +96,8 @@ def add_commands(sub) -> None:
     worker.add_argument("--name", help="worker name; a stable one keeps its numba cache")
     worker.set_defaults(handler=cmd_worker)
     health = sub.add_parser("health", help="exit 0 if the service answers /health")
-    health.add_argument("--url", default=DEFAULT_URL)
-    health.add_argument("--timeout", type=float, default=5.0)
+    health.add_argument("--url", default=DEFAULT_URL,
+                        help=f"the service (default {DEFAULT_URL})")
+    health.add_argument("--timeout", type=float, default=5.0,
+                        help="seconds to wait for the answer (default 5)")
     health.set_defaults(handler=cmd_health)

@@ -85,8 +85,10 @@ def add_commands(sub) -> None:
     from dem_core.simulate import FIDELITIES
 
     simulate = sub.add_parser("simulate", help="run one DEM test (bending, tension, ...)")
-    simulate.add_argument("--rig", choices=RIGS, default="three-point-bending")
-    simulate.add_argument("--fidelity", choices=sorted(FIDELITIES), default="coarse")
+    simulate.add_argument("--rig", choices=RIGS, default="three-point-bending",
+                          help="the test (default three-point-bending)")
+    simulate.add_argument("--fidelity", choices=sorted(FIDELITIES), default="coarse",
+                          help="sphere sizes of the specimen (default coarse)")
     simulate.add_argument("--param", action="append", metavar="NAME=VALUE",
                           help="a bond parameter, e.g. core_core.normal_stiffness=7.4e11")
     simulate.add_argument("--effect", action="append", metavar="NAME.PARAM=VALUE",
@@ -94,12 +96,13 @@ def add_commands(sub) -> None:
     simulate.add_argument("--bond-radius-ratio", type=float, default=1.0,
                           help="λ in R_B = λ·min(R1, R2), every pair (default 1)")
     simulate.add_argument("--seed", type=int, default=0, help="specimen and scatter seed")
-    simulate.add_argument("--threads", type=int, default=None)
+    simulate.add_argument("--threads", type=int, default=None,
+                          help="numba threads (default: numba's, one per core)")
     simulate.add_argument("--json", action="store_true", help="print the whole result")
     simulate.set_defaults(handler=cmd_simulate)
-    bench = sub.add_parser("bench", help="benchmarks")
-    what = bench.add_subparsers(dest="what", required=True)
+    bench = sub.add_parser("bench", help="benchmarks of the engine (bondcal bench dem)")
+    what = bench.add_subparsers(dest="what", required=True, help="what to benchmark")
     dem = what.add_parser("dem", help="DEM speed and memory on the peer codes' problems")
-    dem.add_argument("--json", action="store_true")
+    dem.add_argument("--json", action="store_true", help="print the figures as JSON")
     dem.set_defaults(handler=cmd_bench)
 

@@ -248,7 +248,15 @@ def cmd_demo(args) -> int:
 
 def add_commands(sub) -> None:
     """Register ``demo`` on the ``bondcal`` parser."""
-    demo = sub.add_parser("demo", help="run the seed paper's statistics workflow")
+    demo = sub.add_parser(
+        "demo", help="the seed paper's workflow, then a DEM calibration campaign",
+        description="Replay the seed paper's statistics on its published tables (a few "
+                    "seconds: the screening ANOVA, the steepest-ascent path, the "
+                    "Box-Behnken surface and the optimum for 628 N), then start the service "
+                    "with a local worker pool and a SQLite file and run a whole calibration "
+                    "campaign on dem_core for the seed's two-layer stem against the 628 N "
+                    "bending target: 82 DEM runs, about 11 minutes on 2 cores. The report "
+                    "goes to OUTPUT/report.html. --paper-only skips the campaign.")
     demo.add_argument("--output", default="demo-output", help="folder for the results")
     demo.add_argument("--workers", type=int, default=2, help="local worker processes")
     demo.add_argument("--paper-only", action="store_true",

@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from service.cli.options import add_client_options, client_command
+from service.cli.options import add_client_options, add_interval_option, client_command
 
 
 def _follow(client, design_id: int, args) -> int:
@@ -84,32 +84,42 @@ def add_commands(sub) -> None:
     """Register ``watch`` and ``submit`` on the ``bondcal`` parser."""
     watch = sub.add_parser("watch", help="follow a design of a running service with a "
                                          "progress bar until it finishes")
-    watch.add_argument("design_id", type=int)
+    watch.add_argument("design_id", type=int, help="the design to follow")
     add_client_options(watch)
+    add_interval_option(watch)
+    watch.add_argument("--json", action="store_true",
+                       help="print the final design status as JSON on stdout")
     watch.set_defaults(handler=cmd_watch)
 
     submit = sub.add_parser("submit", help="create a design in a study of a running service",
                             description="Options are the fields of the API's design body; "
                                         "those given override --body.")
-    submit.add_argument("study_id", type=int)
+    submit.add_argument("study_id", type=int, help="the study to create the design in")
     submit.add_argument("--body", help="JSON file with the design body")
     submit.add_argument("--kind", choices=("plackett-burman", "box-behnken", "steepest-ascent",
-                                           "user"))
+                                           "user"), help="the kind of design")
     submit.add_argument("--factors", type=lambda t: [f.strip() for f in t.split(",")],
                         help="comma-separated factors of the design (default: all)")
     submit.add_argument("--n-runs", type=int, help="Plackett-Burman runs")
-    submit.add_argument("--center-points", type=int)
-    submit.add_argument("--replicates", type=int)
+    submit.add_argument("--center-points", type=int,
+                        help="Box-Behnken centre points (default 3)")
+    submit.add_argument("--replicates", type=int,
+                        help="Box-Behnken replicates of every point (default 1)")
     submit.add_argument("--effects", type=_pairs, help="steepest ascent: NAME=SIGN,...")
     submit.add_argument("--n-steps", type=int, help="steepest ascent: steps of the path")
     submit.add_argument("--hold", type=_pairs, help="NAME=VALUE,... for factors left out")
-    submit.add_argument("--seed", type=int)
+    submit.add_argument("--seed", type=int,
+                        help="seed of the run order and the runs' packings (default 0)")
     submit.add_argument("--no-randomize", dest="randomize", action="store_const",
                         const=False, help="keep the standard run order")
     submit.add_argument("--external", action="store_const", const=True,
                         help="the runs are simulated elsewhere; results are posted")
-    submit.add_argument("--max-attempts", type=int)
+    submit.add_argument("--max-attempts", type=int,
+                        help="tries of a run before it is marked failed (default 3)")
     submit.add_argument("--wait", action="store_true", help="watch the design until it "
                                                              "finishes")
     add_client_options(submit)
+    add_interval_option(submit)
+    submit.add_argument("--json", action="store_true",
+                        help="print the design (with --wait, its final status) as JSON")
     submit.set_defaults(handler=cmd_submit)

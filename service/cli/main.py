@@ -24,7 +24,20 @@ def build_parser() -> argparse.ArgumentParser:
     campaigns.add_commands(sub)
     dem.add_commands(sub)
     cluster.add_commands(sub)
+    describe(parser)
     return parser
+
+
+def describe(parser: argparse.ArgumentParser) -> None:
+    """Give every command without a description its one-line help as one, so that
+    ``bondcal COMMAND -h`` says what the command does."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            helps = {a.dest: a.help for a in action._choices_actions}
+            for name, child in action.choices.items():
+                if not child.description and helps.get(name):
+                    child.description = helps[name][0].upper() + helps[name][1:] + "."
+                describe(child)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -14,10 +14,12 @@ def add_client_options(p) -> None:
     """The options of a command that talks to a running service."""
     p.add_argument("--url", default=DEFAULT_URL, help=f"the service (default {DEFAULT_URL})")
     p.add_argument("--token", help="bearer token (default: env BONDCAL_API_TOKEN)")
+
+
+def add_interval_option(p) -> None:
+    """The polling interval of a command that follows a design or a campaign."""
     p.add_argument("--interval", type=float, default=0.5, metavar="S",
                    help="seconds between status updates (default 0.5)")
-    p.add_argument("--json", action="store_true",
-                   help="print the final design status as JSON on stdout")
 
 
 def client_command(run):

@@ -55,8 +55,10 @@ def _int_env(name: str) -> int | None:
 def add_commands(sub) -> None:
     """Register ``serve`` on the ``bondcal`` parser."""
     serve = sub.add_parser("serve", help="run the REST API and the worker pool")
-    serve.add_argument("--host", default="127.0.0.1")
-    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--host", default="127.0.0.1",
+                       help="address to listen on (default 127.0.0.1; any other needs "
+                            "BONDCAL_API_TOKEN)")
+    serve.add_argument("--port", type=int, default=8000, help="port (default 8000)")
     serve.add_argument("--database", help="SQLAlchemy URL (env BONDCAL_DATABASE_URL; "
                                           "default: ./bondcal.sqlite3)")
     serve.add_argument("--workers", type=int, help="local worker processes (env "

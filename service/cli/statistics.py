@@ -146,15 +146,20 @@ def add_commands(sub) -> None:
         p.add_argument("--blocks", help="column of block labels (response-surface designs)")
         p.add_argument("--units", choices=("auto", "coded", "actual"), default="auto",
                        help="units of the factor columns (auto: decided per column)")
-        p.add_argument("--format", choices=("table", "json"), default="table")
+        p.add_argument("--format", choices=("table", "json"), default="table",
+                       help="table: text on stdout; json: the API's JSON (default table)")
 
     analyze = sub.add_parser("analyze", help="design check, ANOVA and model of a run table")
     common(analyze)
-    analyze.add_argument("--design", choices=DESIGN_KINDS, default="auto")
-    analyze.add_argument("--model", choices=MODELS, default=None)
+    analyze.add_argument("--design", choices=DESIGN_KINDS, default="auto",
+                         help="the design the table holds (auto: detected from its runs)")
+    analyze.add_argument("--model", choices=MODELS, default=None,
+                         help="the model to fit (default: the design's: linear for a "
+                              "screening, quadratic for a response surface)")
     analyze.add_argument("--target", type=float, help="measured target (steepest ascent: "
                                                       "relative error, seed Eq. 5)")
-    analyze.add_argument("--alpha", type=float, default=0.05)
+    analyze.add_argument("--alpha", type=float, default=0.05,
+                         help="significance level of the tests (default 0.05)")
     analyze.add_argument("--dummies", help="comma-separated dummy columns of a screening "
                                            "design (kept out of the model, shown in the "
                                            "half-normal data)")
@@ -164,13 +169,14 @@ def add_commands(sub) -> None:
     common(opt)
     opt.add_argument("--design", choices=[d for d in DESIGN_KINDS
                                           if d not in ("plackett-burman", "steepest-ascent")],
-                     default="auto")
+                     default="auto",
+                     help="the design the table holds (auto: detected from its runs)")
     opt.add_argument("--model", choices=MODELS, default=None,
                      help="default: quadratic (linear for a factorial)")
     goal = opt.add_mutually_exclusive_group(required=True)
-    goal.add_argument("--target", type=float)
-    goal.add_argument("--maximize", action="store_true")
-    goal.add_argument("--minimize", action="store_true")
+    goal.add_argument("--target", type=float, help="goal: the response at this value")
+    goal.add_argument("--maximize", action="store_true", help="goal: the largest response")
+    goal.add_argument("--minimize", action="store_true", help="goal: the smallest response")
     opt.add_argument("--lower", type=float, help="lower desirability limit")
     opt.add_argument("--upper", type=float, help="upper desirability limit")
     opt.add_argument("--seed", type=int, default=0, help="seed of the multistart")

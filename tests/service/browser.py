@@ -23,8 +23,10 @@ def browser_or_skip() -> None:
 
 
 @contextmanager
-def chromium(profile: Path, width: int = 1200, height: int = 900):
-    """A headless Chromium driver with a fresh profile, its console log kept, quit after."""
+def chromium(profile: Path, width: int = 1200, height: int = 900,
+             downloads: Path | None = None):
+    """A headless Chromium driver with a fresh profile, its console log kept, files it
+    downloads saved in ``downloads``; quit after."""
     browser_or_skip()
     from selenium import webdriver
 
@@ -36,8 +38,15 @@ def chromium(profile: Path, width: int = 1200, height: int = 900):
                  f"--user-data-dir={profile}"):
         options.add_argument(flag)
     options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    if downloads is not None:
+        options.add_experimental_option("prefs", {
+            "download.default_directory": str(downloads),
+            "download.prompt_for_download": False})
     driver = webdriver.Chrome(service=webdriver.ChromeService(executable_path=CHROMEDRIVER),
                               options=options)
+    if downloads is not None:
+        driver.execute_cdp_cmd("Page.setDownloadBehavior",
+                               {"behavior": "allow", "downloadPath": str(downloads)})
     try:
         yield driver
     finally:

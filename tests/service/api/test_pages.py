@@ -54,12 +54,16 @@ def plane_n(a, b, c):
     return 600 + 50 * a - 20 * b + 5 * c
 
 
-def filled_sheet(base: str, design_id: int, rows: slice = slice(None),
-                 noise_n: float = 0.0) -> bytes:
-    """The design's CSV run sheet with Fb_N filled in (the plane, plus Gaussian noise of
-    ``noise_n``, seeded) on ``rows``; the others left empty."""
-    sheet = pd.read_csv(io.BytesIO(httpx.get(f"{base}{API}/designs/{design_id}/runs",
-                                             params={"format": "csv"}, headers=AUTH).content))
+def filled_sheet(base: str, design_id: int, rows: slice = slice(None)) -> bytes:
+    """The design's CSV run sheet, downloaded, with Fb_N filled in on ``rows``."""
+    return fill_sheet(httpx.get(f"{base}{API}/designs/{design_id}/runs",
+                                params={"format": "csv"}, headers=AUTH).content, rows)
+
+
+def fill_sheet(csv: bytes, rows: slice = slice(None), noise_n: float = 0.0) -> bytes:
+    """A CSV run sheet with Fb_N filled in (the plane, plus Gaussian noise of ``noise_n``,
+    seeded) on ``rows``; the others left empty."""
+    sheet = pd.read_csv(io.BytesIO(csv))
     force = plane_n(sheet["A (coded)"], sheet["B (coded)"], sheet["C (coded)"]) \
         + noise_n * np.random.default_rng(7).standard_normal(len(sheet))
     sheet["Fb_N"] = None
@@ -164,6 +168,78 @@ def test_a_bad_sheet_is_previewed_with_its_problems_and_no_store_button(server, 
     assert 'id="store"' not in reply.text
 
 
+def study_form(name: str, **extra) -> dict:
+    """The new-study form of STUDY's factors under ``name``, with ``extra`` fields."""
+    form = {"name": name, "simulator": "external", "measured": '{"Fb_N": 628}'}
+    for i, factor in enumerate(STUDY["factors"]):
+        form |= {f"factor-{i}-{part}": str(factor.get(part, "linear"))
+                 for part in ("name", "unit", "low", "high", "scale")}
+    return form | extra
+
+
+def study_count(base: str) -> int:
+    return httpx.get(f"{base}{API}/studies", headers=AUTH).json()["total"]
+
+
+def test_a_new_study_form_names_each_bad_field_and_stores_nothing(server):
+    client = logged_in(server)
+    before = study_count(server)
+    reply = client.post("/studies/new", data=study_form(
+        "form stem", **{"factor-1-low": "1e11", "factor-1-high": "1e10",
+                        "factor-2-low": "lots", "specimen": '{"diameter_m": 0.008'}))
+    assert reply.status_code == 422
+    assert re.search(r'id="factor-1-error">high \(1e\+10\) must exceed low \(1e\+11\)',
+                     reply.text), reply.text
+    assert 'id="factor-2-error">low: &#39;lots&#39; is not a number' in reply.text
+    assert re.search(r'id="specimen-error">not JSON: .*line 1', reply.text)
+    assert 'value="1e10"' in reply.text  # what was typed is kept
+    assert study_count(server) == before
+
+
+def test_a_new_study_and_its_design_from_the_forms(server):
+    client = logged_in(server)
+    created = client.post("/studies/new", data=study_form("form stem 2"))
+    assert created.status_code == 303, created.text
+    study_id = int(created.headers["location"].rsplit("/", 1)[1])
+    study = httpx.get(f"{server}{API}/studies/{study_id}", headers=AUTH).json()
+    assert [f["name"] for f in study["factors"]] == ["A", "B", "C", "H"]
+    assert study["factors"][3]["scale"] == "log10" and study["measured"] == {"Fb_N": 628}
+    again = client.post("/studies/new", data=study_form("form stem 2"))
+    assert again.status_code == 422 and "exists already" in again.text
+    design = client.post(f"/studies/{study_id}/designs",
+                         data={"kind": "box-behnken", "factors": ["A", "B", "C"],
+                               "center_points": "2", "seed": "4"})
+    assert design.status_code == 303
+    design_id = int(design.headers["location"].rsplit("/", 1)[1])
+    stored = httpx.get(f"{server}{API}/designs/{design_id}", headers=AUTH).json()
+    assert stored["kind"] == "box-behnken" and stored["factors"] == ["A", "B", "C"]
+    assert stored["runs"] == 14 and stored["external"] is True
+
+
+@pytest.mark.parametrize("form, field, message", [
+    ({"kind": "steepest-ascent", "factors": ["A", "B"]}, "effects",
+     "an effect sign is needed"),
+    ({"kind": "steepest-ascent", "factors": ["A"], "effects": "A=up"}, "effects",
+     "write factor=number"),
+    ({"kind": "box-behnken", "factors": ["A", "B", "C"], "center_points": "-1"},
+     "center_points", "greater than or equal to 0"),
+    ({"kind": "box-behnken", "factors": ["A", "B", "C"], "seed": "1.5"}, "seed",
+     "not a whole number"),
+])
+def test_a_new_design_form_names_the_bad_field_and_stores_nothing(server, external, form,
+                                                                  field, message):
+    study, _ = external
+    client = logged_in(server)
+    before = len(httpx.get(f"{server}{API}/studies/{study['id']}/designs",
+                           headers=AUTH).json()["items"])
+    reply = client.post(f"/studies/{study['id']}/designs", data=form)
+    assert reply.status_code == 422
+    error = re.search(rf'id="{field}-error">([^<]*)', reply.text)
+    assert error and message in error.group(1), reply.text[-3000:]
+    after = httpx.get(f"{server}{API}/studies/{study['id']}/designs", headers=AUTH).json()
+    assert len(after["items"]) == before
+
+
 def test_an_unknown_id_is_a_404(server):
     reply = logged_in(server).get("/designs/999999")
     assert reply.status_code == 404 and "design 999999 does not exist" in reply.text
@@ -176,21 +252,17 @@ def on_host(urls: list[str], base: str) -> list[str]:
 
 
 def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server, tmp_path):
-    """Log in; the studies list; a study; an external design's sheet uploaded through the
-    file field, previewed and stored; its analysis, with the figures checked by their data,
-    and an optimisation to the target; a simulated design whose status comes live through
-    the event stream; the API docs (Swagger UI). Each page: no console error, no request
-    off the host, a screenshot in test-artifacts/."""
+    """Log in; create a study and an external Box–Behnken design through the forms;
+    download its run sheet, fill it in, upload it through the file field, preview and
+    store it; analyse it, with the figures checked by their data, and optimise to the
+    target; watch a simulated design finish live through the event stream; open the API
+    docs (Swagger UI). Each page: no console error, no request off the host, a screenshot
+    in test-artifacts/."""
     from selenium.webdriver.common.by import By
-    from selenium.webdriver.support.ui import WebDriverWait
+    from selenium.webdriver.support.ui import Select, WebDriverWait
 
-    study = create(server, "/studies", {**STUDY, "name": "journey stem",
-                                        "simulator": "external", "measured": {"Fb_N": 628.0}})
-    design = create(server, f"/studies/{study['id']}/designs",
-                    {"kind": "box-behnken", "factors": ["A", "B", "C"]})
     simulated = create(server, "/studies", {**STUDY, "name": "simulated stem"})
-    sheet = tmp_path / "filled.csv"
-    sheet.write_bytes(filled_sheet(server, design["id"], noise_n=3.0))
+    downloads = tmp_path / "downloads"
     problems = {}
 
     def check(driver, name):
@@ -198,19 +270,38 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
                           "off_host": on_host(requested_urls(driver), server)}
         assert screenshot(driver, f"pages-{name}").stat().st_size > 5_000
 
-    with chromium(tmp_path / "profile") as driver:
+    with chromium(tmp_path / "profile", downloads=downloads) as driver:
         wait = WebDriverWait(driver, 30)
-        driver.get(f"{server}/studies/{study['id']}")
-        assert driver.current_url.startswith(f"{server}/login?next=")
+        driver.get(f"{server}/")
+        assert driver.current_url == f"{server}/login?next=/"
         driver.find_element(By.ID, "token").send_keys(TOKEN)
         check(driver, "login")
         driver.find_element(By.CSS_SELECTOR, "form.fields button").click()
-        wait.until(lambda d: d.current_url == f"{server}/studies/{study['id']}")
-        check(driver, "study")
-        driver.get(server + "/")
-        assert "journey stem" in driver.find_element(By.TAG_NAME, "table").text
+        wait.until(lambda d: d.current_url == f"{server}/")
         check(driver, "studies")
-        driver.get(f"{server}/designs/{design['id']}")
+        driver.find_element(By.ID, "new-study-link").click()
+        wait.until(lambda d: d.find_elements(By.ID, "new-study"))
+        driver.find_element(By.ID, "name").send_keys("journey stem")
+        Select(driver.find_element(By.ID, "simulator")).select_by_value("external")
+        for i, factor in enumerate(STUDY["factors"]):
+            for part in ("name", "unit", "low", "high"):
+                driver.find_element(By.NAME, f"factor-{i}-{part}").send_keys(str(factor[part]))
+            Select(driver.find_element(By.NAME, f"factor-{i}-scale")).select_by_value(
+                factor.get("scale", "linear"))
+        driver.find_element(By.ID, "measured").send_keys('{"Fb_N": 628}')
+        check(driver, "study-new")
+        driver.find_element(By.CSS_SELECTOR, "#new-study button").click()
+        wait.until(lambda d: re.fullmatch(rf"{server}/studies/\d+", d.current_url))
+        check(driver, "study")
+        driver.find_element(By.CSS_SELECTOR, "#new-design input[value='H']").click()
+        driver.find_element(By.CSS_SELECTOR, "#new-design button").click()
+        wait.until(lambda d: re.fullmatch(rf"{server}/designs/\d+", d.current_url))
+        design_id = int(driver.current_url.rsplit("/", 1)[1])
+        driver.find_element(By.LINK_TEXT, "CSV").click()
+        downloaded = downloads / f"design-{design_id}-runs.csv"
+        wait.until(lambda d: downloaded.exists() and not list(downloads.glob("*.crdownload")))
+        sheet = tmp_path / "filled.csv"
+        sheet.write_bytes(fill_sheet(downloaded.read_bytes(), noise_n=3.0))
         driver.find_element(By.ID, "sheet").send_keys(str(sheet))
         check(driver, "design-external")
         driver.find_element(By.CSS_SELECTOR, "form.fields button").click()

@@ -1,0 +1,35 @@
+"""Creating a study or a design from a validated request body, for the API's POST routes
+and the web app's forms alike."""
+
+from __future__ import annotations
+
+from fastapi import HTTPException
+from sqlalchemy.exc import IntegrityError
+
+from service.api.designs import build_design
+from service.api.schemas import DesignIn, StudyIn
+from storage import studies
+from storage.database import Database
+from storage.studies import FactorSpec
+
+
+def create_study(database: Database, body: StudyIn) -> dict:
+    """Store the study; HTTP 409 when a study of that name exists."""
+    try:
+        study_id = studies.create_study(
+            database, body.name, [FactorSpec(f.name, f.low, f.high, f.scale, f.unit)
+                                  for f in body.factors],
+            body.material, body.specimen, body.rig, body.measured, body.simulator)
+    except IntegrityError:
+        raise HTTPException(409, f"a study named {body.name!r} exists already") from None
+    return studies.get_study(database, study_id)
+
+
+def create_design(database: Database, study_id: int, body: DesignIn) -> dict:
+    """Generate the design's runs and queue them (or, on an external study, wait for the
+    user's results); HTTP 404 without the study, DataError naming a bad field."""
+    study = studies.get_study(database, study_id)
+    if study is None:
+        raise HTTPException(404, f"study {study_id} does not exist")
+    design_id = studies.create_design(database, study_id, build_design(body, study))
+    return studies.get_design(database, design_id)
