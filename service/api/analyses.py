@@ -49,6 +49,8 @@ def analyse_design(database: Database, design_id: int, response: str, model: str
         raise HTTPException(409, f"design {design_id} has no results for {response!r} yet")
     kind = DESIGN_ANALYSIS[design["kind"]]
     values = "actual" if kind == "steepest-ascent" else "coded"
+    if kind == "steepest-ascent":  # the path's order, not the randomised run order
+        runs.sort(key=lambda r: r["std_order"])
     table = pd.DataFrame([{**{f: r[values][f] for f in design["factors"]},
                            response: r["responses"][response]} for r in runs])
     levels = design_levels(design, studies.get_study(database, design["study_id"]))

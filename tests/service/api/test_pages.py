@@ -240,6 +240,30 @@ def test_a_new_design_form_names_the_bad_field_and_stores_nothing(server, extern
     assert len(after["items"]) == before
 
 
+def test_a_paths_best_step_is_numbered_as_its_table(server):
+    """A steepest-ascent path on the stand-in surface (B alone, so the force rises along
+    it): the best step the page names is the table's row, numbered from 1, after which
+    the relative error to the target first grows."""
+    study = create(server, "/studies", {**STUDY, "name": "path stem"})
+    design = create(server, f"/studies/{study['id']}/designs",
+                    {"kind": "steepest-ascent", "factors": ["B"], "effects": {"B": -1.0},
+                     "n_steps": 5})
+    wait_done(server, design["id"], headers=AUTH)
+    runs = sorted(httpx.get(f"{server}{API}/designs/{design['id']}/runs",
+                            headers=AUTH).json()["items"], key=lambda r: r["std_order"])
+    error = [abs(r["responses"]["Fb_N"] - 505.0) for r in runs]
+    expected = next((i for i in range(1, len(error)) if error[i] > error[i - 1]), len(error))
+    assert 1 < expected < len(error)  # the premise: the error turns upward inside the path
+    client = logged_in(server)
+    page = client.post(f"/designs/{design['id']}/analyse",
+                       data={"response": "Fb_N", "model": "", "target": "505"},
+                       follow_redirects=True)
+    assert page.status_code == 200, page.text
+    assert f'id="best-step">Best step: {expected} (steps numbered from 1)' in page.text
+    rows = re.findall(r"<tr><td class=\"num\">(\d+)</td>", page.text.split('id="steps"')[1])
+    assert rows == [str(i) for i in range(1, len(runs) + 1)]
+
+
 def test_an_unknown_id_is_a_404(server):
     reply = logged_in(server).get("/designs/999999")
     assert reply.status_code == 404 and "design 999999 does not exist" in reply.text
