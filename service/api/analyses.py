@@ -10,6 +10,7 @@ from fastapi import HTTPException
 from doe.analysis import analyze_table, optimize_responses
 from doe.coding import Factor
 from doe.errors import DataError, Problem
+from service.api.problems import found
 from service.workflows.design_factory import study_factor
 from storage import studies
 from storage.database import Database
@@ -27,13 +28,6 @@ def design_levels(design: dict, study: dict) -> list[Factor]:
     return [by_name[f] for f in design["factors"]]
 
 
-def _design(database: Database, design_id: int) -> dict:
-    design = studies.get_design(database, design_id)
-    if design is None:
-        raise HTTPException(404, f"design {design_id} does not exist")
-    return design
-
-
 def _versions(runs: list[dict]) -> dict:
     return {"runs": [r["id"] for r in runs],
             "result_versions": {str(r["id"]): r["result_version"] for r in runs}}
@@ -43,7 +37,7 @@ def analyse_design(database: Database, design_id: int, response: str, model: str
                    target: float | None) -> dict:
     """Fit ``response`` over the design's runs with results; stored, returned with its id.
     HTTP 409 when no run has a result for it yet."""
-    design = _design(database, design_id)
+    design = found(studies.get_design(database, design_id), "design", design_id)
     runs = [r for r in studies.design_runs(database, design_id) if r["responses"]]
     if not runs or any(response not in r["responses"] for r in runs):
         raise HTTPException(409, f"design {design_id} has no results for {response!r} yet")
@@ -65,7 +59,7 @@ def analyse_design(database: Database, design_id: int, response: str, model: str
 def optimise_design(database: Database, design_id: int, body: dict) -> dict:
     """Settings that meet ``body``'s goals (overall desirability), ranked, in coded and
     actual units; stored as an analysis, returned with its id. HTTP 409 without results."""
-    design = _design(database, design_id)
+    design = found(studies.get_design(database, design_id), "design", design_id)
     names = [g["response"] for g in body["goals"]]
     runs = [r for r in studies.design_runs(database, design_id) if r["responses"]]
     missing = [n for n in names if any(n not in r["responses"] for r in runs)]

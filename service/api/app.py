@@ -36,8 +36,8 @@ from service.api.problems import (
     RETRY_AFTER_S,
     BodyLimit,
     JsonOnly,
+    found,
     problem,
-    token_matches,
     unavailable_reason,
 )
 from service.api.runsheets import (
@@ -58,7 +58,7 @@ from service.api.schemas import (
     StudyIn,
     ValidationIn,
 )
-from service.api.session import has_session
+from service.api.session import signed_in
 from service.api.uploads import store_upload
 from service.reports.render import campaign_report, csv_table, html_report
 from service.workflows.calibration import (
@@ -148,10 +148,10 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                 cluster.close()
         database.dispose()
 
-    def authorised(request: Request, credentials: Credentials) -> None:
-        """The bearer token, or the web app's session cookie (service/api/session.py)."""
-        token = settings.api_token
-        if token and not (token_matches(credentials, token) or has_session(request, token)):
+    def authorised(request: Request, _credentials: Credentials) -> None:
+        """The bearer token, or the web app's session cookie (service/api/session.py);
+        ``_credentials`` declares the bearer scheme in OpenAPI."""
+        if settings.api_token and not signed_in(request, settings.api_token):
             raise HTTPException(401, "a valid bearer token is required",
                                 headers={"WWW-Authenticate": 'Bearer realm="bondcal"'})
 
@@ -207,11 +207,6 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
 
     def campaign_view(campaign: dict) -> dict:
         return with_sheet_urls(campaign_status(database, campaign), api)
-
-    def found(item, what: str, ident: int):
-        if item is None:
-            raise HTTPException(404, f"{what} {ident} does not exist")
-        return item
 
     @app.get("/health")
     def health():

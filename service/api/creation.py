@@ -7,6 +7,7 @@ from fastapi import HTTPException
 from sqlalchemy.exc import IntegrityError
 
 from service.api.designs import build_design
+from service.api.problems import found
 from service.api.schemas import DesignIn, StudyIn
 from storage import studies
 from storage.database import Database
@@ -28,8 +29,6 @@ def create_study(database: Database, body: StudyIn) -> dict:
 def create_design(database: Database, study_id: int, body: DesignIn) -> dict:
     """Generate the design's runs and queue them (or, on an external study, wait for the
     user's results); HTTP 404 without the study, DataError naming a bad field."""
-    study = studies.get_study(database, study_id)
-    if study is None:
-        raise HTTPException(404, f"study {study_id} does not exist")
+    study = found(studies.get_study(database, study_id), "study", study_id)
     design_id = studies.create_design(database, study_id, build_design(body, study))
     return studies.get_design(database, design_id)

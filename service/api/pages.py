@@ -37,10 +37,10 @@ from service.api.forms import (
     study_request,
     validated,
 )
-from service.api.problems import token_equals
+from service.api.problems import found, token_equals
 from service.api.runsheets import actual_header, response_names
 from service.api.schemas import DesignIn, DesignOptimisationIn, StudyIn
-from service.api.session import COOKIE, has_session, session_value
+from service.api.session import COOKIE, session_value, signed_in
 from service.api.uploads import plan_upload, store_upload
 from service.reports.analysis_figures import analysis_figures
 from service.reports.equations import equation, significant
@@ -130,13 +130,9 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
         return HTMLResponse(TEMPLATES.get_template(name).render(request=request, **context),
                             status_code=status_code)
 
-    def signed_in(request: Request) -> None:
+    def require_login(request: Request) -> None:
         """Send a visitor without the session to the login form (303)."""
-        if not token or has_session(request, token):
-            return
-        header = request.headers.get("authorization", "")
-        scheme, _, value = header.partition(" ")
-        if value and scheme.lower() == "bearer" and token_equals(value, token):
+        if not token or signed_in(request, token):
             return
         wanted = request.url.path + (f"?{request.url.query}" if request.url.query else "")
         raise HTTPException(303, "log in first",
@@ -148,11 +144,6 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
         if origin and urlsplit(origin).netloc != request.headers.get("host"):
             raise HTTPException(403, f"a form of this site must be posted from it, not from "
                                      f"{origin}")
-
-    def found(item, what: str, ident: int):
-        if item is None:
-            raise HTTPException(404, f"{what} {ident} does not exist")
-        return item
 
     @router.get("/login")
     def login_form(request: Request, next: str | None = None):
@@ -181,7 +172,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
 
     @router.get("/")
     def study_list(request: Request):
-        signed_in(request)
+        require_login(request)
         items, total = studies.list_studies(database, 500, 0)
         rows = [{**s, "designs": len(studies.design_ids(database, s["id"]))} for s in items]
         return render("studies.html.j2", request, studies=rows, total=total,
@@ -190,14 +181,14 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
 
     @router.get("/studies/new")
     def new_study_form(request: Request):
-        signed_in(request)
+        require_login(request)
         return render("study_new.html.j2", request, form={"simulator": "dem_core"}, errors={},
                       rows=NEW_FACTOR_ROWS)
 
     @router.post("/studies/new")
     async def new_study(request: Request):
         """Create a study from the form (the API's validation), then show it."""
-        signed_in(request)
+        require_login(request)
         same_origin(request)
         form = {k: v for k, v in (await request.form()).items() if isinstance(v, str)}
         body, errors, rows = study_request(form)
@@ -223,7 +214,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
 
     @router.get("/studies/{study_id}")
     def study_page(request: Request, study_id: int):
-        signed_in(request)
+        require_login(request)
         context = study_context(study_id)
         defaults = {"kind": "box-behnken", "center_points": "3", "n_steps": "5", "seed": "0",
                     "factors": [f["name"] for f in context["study"]["factors"]]}
@@ -233,7 +224,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
     async def new_design(request: Request, study_id: int):
         """Create a design from the study page's form (the API's validation), then show
         it."""
-        signed_in(request)
+        require_login(request)
         same_origin(request)
         form = await request.form()
         body, errors = design_request(form)
@@ -266,7 +257,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
 
     @router.get("/designs/{design_id}")
     def design_page(request: Request, design_id: int, stored: int | None = None):
-        signed_in(request)
+        require_login(request)
         context = design_context(design_id)
         target = (context["study"]["measured"] or {}).get(next(iter(analysable(context)), ""))
         return render("design.html.j2", request, stored=stored, analysable=analysable(context),
@@ -277,7 +268,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
     @router.post("/designs/{design_id}/upload")
     async def upload_preview(request: Request, design_id: int, sheet: UploadFile):
         """What the filled sheet would store, shown before anything is."""
-        signed_in(request)
+        require_login(request)
         same_origin(request)
         body = await sheet.read()
         context = design_context(design_id)
@@ -294,7 +285,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
     @router.post("/designs/{design_id}/upload/store")
     def upload_store(request: Request, design_id: int, sheet_b64: str = Form(...)):
         """Store the previewed sheet (all or nothing), then show the design."""
-        signed_in(request)
+        require_login(request)
         same_origin(request)
         try:
             body = base64.b64decode(sheet_b64, validate=True)
@@ -313,7 +304,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
     def analyse_form(request: Request, design_id: int, response: str = Form(...),
                      model: str = Form(""), target: str = Form("")):
         """Fit a response (the API's analysis, stored), then show it."""
-        signed_in(request)
+        require_login(request)
         same_origin(request)
         errors: dict[str, str] = {}
         target_value = number_field(target, "target", errors)
@@ -336,7 +327,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
 
     @router.get("/analyses/{analysis_id}")
     def analysis_page(request: Request, analysis_id: int):
-        signed_in(request)
+        require_login(request)
         return render("analysis.html.j2", request, errors={}, form={},
                       **analysis_context(analysis_id))
 
@@ -375,7 +366,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
                       response: str = Form(...), goal: str = Form(...),
                       target: str = Form(""), lower: str = Form(""), upper: str = Form("")):
         """Optimise one response's goal (the API's optimisation, stored), then show it."""
-        signed_in(request)
+        require_login(request)
         same_origin(request)
         form = {"response": response, "goal": goal, "target": target, "lower": lower,
                 "upper": upper}
@@ -399,7 +390,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
 
     @router.get("/campaigns/{campaign_id}")
     def campaign_page(request: Request, campaign_id: int):
-        signed_in(request)
+        require_login(request)
         campaign = campaign_status(database, found(campaigns.get_campaign(database,
                                                                           campaign_id),
                                                    "campaign", campaign_id))

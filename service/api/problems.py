@@ -5,8 +5,8 @@ from __future__ import annotations
 import hmac
 import re
 
+from fastapi import HTTPException
 from fastapi.responses import JSONResponse
-from fastapi.security import HTTPAuthorizationCredentials
 from sqlalchemy.exc import OperationalError
 
 PROBLEM = "application/problem+json"
@@ -22,12 +22,11 @@ def problem(status: int, title: str, detail: str, errors: list[dict] | None = No
     return JSONResponse(body, status_code=status, media_type=PROBLEM, headers=headers)
 
 
-def token_matches(credentials: HTTPAuthorizationCredentials | None, token: str) -> bool:
-    """A bearer token (the scheme in any case, RFC 7235) equal to ``token``, compared in
-    constant time."""
-    if credentials is None or credentials.scheme.lower() != "bearer":
-        return False
-    return token_equals(credentials.credentials, token)
+def found(item, what: str, ident: int):
+    """``item``, or HTTP 404 naming the ``what`` with id ``ident`` that does not exist."""
+    if item is None:
+        raise HTTPException(404, f"{what} {ident} does not exist")
+    return item
 
 
 def token_equals(given: str, token: str) -> bool:

@@ -12,6 +12,8 @@ import hmac
 
 from fastapi import Request
 
+from service.api.problems import token_equals
+
 COOKIE = "bondcal_session"
 
 
@@ -24,3 +26,11 @@ def has_session(request: Request, token: str) -> bool:
     """Whether ``request`` carries the session cookie of ``token`` (constant-time)."""
     cookie = request.cookies.get(COOKIE, "")
     return hmac.compare_digest(cookie.encode(), session_value(token).encode())
+
+
+def signed_in(request: Request, token: str) -> bool:
+    """Whether ``request`` carries the API token: in ``Authorization: Bearer`` (the scheme
+    in any case, RFC 7235) or as the session cookie."""
+    scheme, _, value = request.headers.get("authorization", "").partition(" ")
+    return (scheme.lower() == "bearer" and token_equals(value, token)) \
+        or has_session(request, token)

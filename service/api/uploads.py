@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from fastapi import HTTPException
 
+from service.api.problems import found
 from service.api.runsheets import read_upload, response_names, sheet_results
 from storage import studies
 from storage.database import Database
@@ -33,9 +34,7 @@ def plan_upload(database: Database, design_id: int, body: bytes,
                 declared: str | None) -> UploadPlan:
     """Check ``body`` (CSV or .xlsx) against design ``design_id``; raises DataError naming
     each bad cell, and HTTP 404 for a missing design. Stores nothing."""
-    design = studies.get_design(database, design_id)
-    if design is None:
-        raise HTTPException(404, f"design {design_id} does not exist")
+    design = found(studies.get_design(database, design_id), "design", design_id)
     study = studies.get_study(database, design["study_id"])
     runs = studies.design_runs(database, design_id)
     sheet = sheet_results(read_upload(body), design, study, runs,
