@@ -17,7 +17,6 @@ from urllib.parse import quote, urlsplit
 import jinja2
 from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse
-from pydantic import ValidationError
 
 from doe.analysis import MODELS
 from doe.designs import default_factor_names
@@ -259,8 +258,9 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
     def design_page(request: Request, design_id: int, stored: int | None = None):
         require_login(request)
         context = design_context(design_id)
-        target = (context["study"]["measured"] or {}).get(next(iter(analysable(context)), ""))
-        return render("design.html.j2", request, stored=stored, analysable=analysable(context),
+        fittable = analysable(context)
+        target = (context["study"]["measured"] or {}).get(next(iter(fittable), ""))
+        return render("design.html.j2", request, stored=stored, analysable=fittable,
                       errors={}, models=MODELS,
                       form={"response": "", "model": "",
                             "target": "" if target is None else f"{target:g}"}, **context)
@@ -374,13 +374,12 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
         values = {k: number_field(form[k], k, errors) for k in ("target", "lower", "upper")}
         goal_body = {"response": response, "goal": goal,
                      **{k: v for k, v in values.items() if v is not None}}
-        if not errors:
+        body, errors = validated(DesignOptimisationIn, {"goals": [goal_body]}, errors,
+                                 lambda e: field_errors(e, tuple(form)))
+        if body is not None and not errors:
             try:
-                body = DesignOptimisationIn.model_validate({"goals": [goal_body]})
                 output = optimise_design(database, design_id, body.model_dump())
                 return RedirectResponse(f"/analyses/{output['id']}", status_code=303)
-            except ValidationError as err:
-                errors |= field_errors(err, tuple(form))
             except (DoeError, HTTPException) as err:
                 if isinstance(err, HTTPException) and err.status_code == 404:
                     raise
