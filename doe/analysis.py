@@ -24,6 +24,7 @@ from doe.optimize import Goal, optimize
 from doe.regression import ModelFit, backward_elimination, fit_model, sequential_anova
 from doe.screening import analyze_screening
 from doe.steepest import best_step
+from doe.transforms import box_cox_profile
 
 DesignKind = Literal["plackett-burman", "factorial", "box-behnken", "central-composite",
                      "steepest-ascent", "auto"]
@@ -170,6 +171,7 @@ def analyze_table(table: pd.DataFrame, response: str, factors: Sequence[str],
     fit = _fit_response_surface(coded, factors, response, model or _default_model(kind),
                                 levels, blocks, alpha, _largest_model(kind))
     out.update(_fit_dict(fit))
+    out["box_cox"] = box_cox_profile(fit.results.model.exog, fit.results.model.endog, alpha)
     if blocks is not None:
         out["between_block_variance"] = _between_block_dict(fit)
     out["sequential"] = records(sequential_anova(coded, factors, response, blocks))
@@ -280,6 +282,8 @@ def optimize_responses(table: pd.DataFrame, goals: Sequence[dict], factors: Sequ
                                for g in limits],
                      "fit": {r: f.statistics.as_dict() for r, f in fits.items()},
                      "model_terms": {r: f.term_names for r, f in fits.items()},
+                     "factors": list(factors),
+                     "surfaces": {r: records(f.coefficients) for r, f in fits.items()},
                      "solutions": solutions,
                      "prediction_interval_for": {r: _interval_kind(f) for r, f in fits.items()},
                      "many_exact": result.many_exact, "notes": notes + result.notes})

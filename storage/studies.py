@@ -233,6 +233,15 @@ def get_analysis(db: Database, analysis_id: int) -> dict | None:
                 "inputs": row.inputs, "created_unix_s": row.created_unix_s, **row.output}
 
 
+def design_analyses(db: Database, design_id: int) -> list[dict]:
+    """The analyses stored for a design, oldest first: id, kind and inputs (no output)."""
+    with db.read() as session:
+        rows = session.execute(select(AnalysisRow.id, AnalysisRow.kind, AnalysisRow.inputs)
+                               .where(AnalysisRow.design_id == design_id)
+                               .order_by(AnalysisRow.id)).all()
+        return [{"id": i, "kind": kind, "inputs": inputs} for i, kind, inputs in rows]
+
+
 def design_ids(db: Database, study_id: int) -> list[int]:
     """Ids of the designs of a study, oldest first."""
     with db.read() as session:

@@ -8,24 +8,14 @@ import pandas as pd
 from fastapi import HTTPException
 
 from doe.analysis import analyze_table, optimize_responses
-from doe.coding import Factor
 from doe.errors import DataError, Problem
 from service.api.problems import found
-from service.workflows.design_factory import study_factor
+from service.workflows.design_factory import design_levels
 from storage import studies
 from storage.database import Database
 
 DESIGN_ANALYSIS = {"plackett-burman": "plackett-burman", "box-behnken": "box-behnken",
                    "steepest-ascent": "steepest-ascent", "user": "auto"}
-
-
-def design_levels(design: dict, study: dict) -> list[Factor]:
-    """The levels a design's coded values refer to: those it stored (a campaign's
-    Box–Behnken region), else its study's factors."""
-    stored = {f["name"]: Factor(f["name"], f["low"], f["high"], scale=f["scale"])
-              for f in (design["parameters"] or {}).get("levels") or []}
-    by_name = stored or {f["name"]: study_factor(f) for f in study["factors"]}
-    return [by_name[f] for f in design["factors"]]
 
 
 def _versions(runs: list[dict]) -> dict:

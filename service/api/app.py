@@ -60,6 +60,7 @@ from service.api.schemas import (
 )
 from service.api.session import signed_in
 from service.api.uploads import store_upload
+from service.reports.design_report import design_report, latest_analyses
 from service.reports.render import campaign_report, csv_table, html_report
 from service.workflows.calibration import (
     Calibration,
@@ -482,6 +483,23 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                 break
             campaign = campaigns.get_campaign(database, campaign_id)
         return campaign_view(campaigns.get_campaign(database, campaign_id))
+
+    @app.get(f"{api}/designs/{{design_id}}/report", dependencies=guard,
+             response_class=HTMLResponse)
+    def design_report_page(design_id: Id):
+        """The design's report as one self-contained HTML page: its factors, runs, the
+        latest analysis of each response and the latest optimisation."""
+        found(studies.get_design(database, design_id), "design", design_id)
+        return HTMLResponse(design_report(database, design_id,
+                                          latest_analyses(database, design_id)))
+
+    @app.get(f"{api}/analyses/{{analysis_id}}/report", dependencies=guard,
+             response_class=HTMLResponse)
+    def analysis_report(analysis_id: Id):
+        """The report of one stored analysis or optimisation, with its design's factors
+        and runs, as one self-contained HTML page."""
+        analysis = found(studies.get_analysis(database, analysis_id), "analysis", analysis_id)
+        return HTMLResponse(design_report(database, analysis["design_id"], [analysis_id]))
 
     @app.get(f"{api}/campaigns/{{campaign_id}}/report", dependencies=guard)
     def report(campaign_id: Id, format: str = Query("json", pattern="^(json|html|csv)$"),

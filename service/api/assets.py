@@ -15,21 +15,28 @@ from fastapi.staticfiles import StaticFiles
 APP_ASSETS = "/assets/app"
 DOCS_ASSETS = "/assets/docs"
 PLOTLY_JS = "/assets/plotly.min.js"
+FIGURES_JS = "/assets/figures.js"
 
 
 def mount_assets(app: FastAPI) -> None:
-    """Serve the web app's files under /assets/app, Swagger UI's under /assets/docs and
-    plotly.js at /assets/plotly.min.js."""
+    """Serve the web app's files under /assets/app, Swagger UI's under /assets/docs,
+    plotly.js at /assets/plotly.min.js and the script that draws the pages' figures (the
+    one the reports inline) at /assets/figures.js."""
     app.mount(APP_ASSETS, StaticFiles(directory=str(resources.files("service.api") / "static")),
               name="app-assets")
     app.mount(DOCS_ASSETS,
               StaticFiles(directory=str(resources.files("fastapi_offline") / "static")),
               name="docs-assets")
     plotly_js = resources.files("plotly") / "package_data" / "plotly.min.js"
+    figures_js = resources.files("service.reports") / "templates" / "figures.js"
 
     @app.get(PLOTLY_JS, include_in_schema=False)
     def plotly_script():
         return FileResponse(str(plotly_js), media_type="text/javascript")
+
+    @app.get(FIGURES_JS, include_in_schema=False)
+    def figures_script():
+        return FileResponse(str(figures_js), media_type="text/javascript")
 
 
 def swagger_page() -> HTMLResponse:

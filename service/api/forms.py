@@ -10,6 +10,7 @@ from fastapi import HTTPException
 from pydantic import BaseModel, ValidationError
 
 from doe.errors import DataError
+from service.reports.analysis_view import STUDY_SECTIONS
 
 
 def number_field(text: str, name: str, errors: dict[str, str]) -> float | None:
@@ -58,7 +59,6 @@ def message_of(error: Exception) -> str:
 
 NEW_FACTOR_ROWS = 8
 FACTOR_PARTS = ("name", "unit", "low", "high", "scale")
-STUDY_SECTIONS = ("specimen", "rig", "material", "measured")
 DESIGN_FIELDS = ("kind", "factors", "center_points", "n_runs", "effects", "n_steps",
                  "responses", "seed")
 

@@ -12,16 +12,15 @@ from __future__ import annotations
 import base64
 import binascii
 from importlib import resources
+from pathlib import Path
 from urllib.parse import quote, urlsplit
 
-import jinja2
 from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse
 
 from doe.analysis import MODELS
-from doe.designs import default_factor_names
 from doe.errors import DataError, DoeError
-from service.api.analyses import analyse_design, design_levels, optimise_design
+from service.api.analyses import analyse_design, optimise_design
 from service.api.creation import create_design, create_study
 from service.api.forms import (
     DESIGN_FIELDS,
@@ -41,74 +40,14 @@ from service.api.runsheets import actual_header, response_names
 from service.api.schemas import DesignIn, DesignOptimisationIn, StudyIn
 from service.api.session import COOKIE, session_value, signed_in
 from service.api.uploads import plan_upload, store_upload
-from service.reports.analysis_figures import analysis_figures
-from service.reports.equations import equation, significant
+from service.reports.analysis_view import factor_legend, settings_rows, stored_view
+from service.reports.templating import environment
 from service.workflows.calibration import campaign_status
 from storage import campaigns, studies
 from storage.database import Database
 from storage.queue import RunQueue
 
-TEMPLATES = jinja2.Environment(
-    loader=jinja2.FileSystemLoader(str(resources.files("service.api") / "templates")),
-    autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
-
-
-def number(value) -> str:
-    """A value as a page shows it: a number to four significant digits (powers of ten as
-    ×10ⁿ), an em dash for none, anything else as text."""
-    if isinstance(value, bool) or not isinstance(value, int | float | None):
-        return str(value)
-    return significant(value)
-
-
-TEMPLATES.filters["number"] = number
-TEMPLATES.filters["significant"] = significant
-
-
-def settings_rows(section: dict | None, prefix: str = "") -> list[tuple[str, object]]:
-    """A study's specimen, rig, material or measured section as (dotted key, value)
-    rows, nested sections flattened, lists of sections numbered."""
-    rows: list[tuple[str, object]] = []
-    for key, value in (section or {}).items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            rows += settings_rows(value, f"{name}.")
-        elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
-            for index, item in enumerate(value, start=1):
-                rows += settings_rows(item, f"{name}[{index}].")
-        else:
-            rows.append((name, value))
-    return rows
-
-
-def factor_legend(study: dict, names: list[str], levels: list[dict] | None = None
-                  ) -> list[dict]:
-    """The factors ``names`` with their units and levels (``levels``, a design's own
-    region, over the study's), each with the Design-Expert letter of its place in the
-    study, so that a factor has one letter on every page."""
-    letters = dict(zip([f["name"] for f in study["factors"]],
-                       default_factor_names(len(study["factors"])), strict=True))
-    by_name = {f["name"]: f for f in study["factors"]}
-    region = {level["name"]: level for level in levels or []}
-    return [{**by_name[name], **region.get(name, {}), "letter": letters[name]}
-            for name in names]
-
-
-FIT_STATISTICS = (
-    ("std_dev", "Std. dev.", None), ("mean", "Mean", None), ("cv_percent", "C.V. %", None),
-    ("r2", "R²", None), ("adj_r2", "Adjusted R²", None),
-    ("pred_r2", "Predicted R²", "undefined: a run has leverage 1, so the model cannot "
-                                "predict it without it (no deleted residual)"),
-    ("press", "PRESS", "undefined: a run has leverage 1, so its deleted residual does not "
-                       "exist"),
-    ("adeq_precision", "Adeq. precision", "undefined without a spread of predictions or "
-                                          "an error estimate"))
-
-
-def fit_rows(fit: dict) -> list[tuple[str, object, str | None]]:
-    """The fit statistics as (label, value, why it is blank) rows, Design-Expert's order."""
-    return [(label, fit.get(key), None if fit.get(key) is not None else why or "undefined")
-            for key, label, why in FIT_STATISTICS if key in fit]
+TEMPLATES = environment(Path(str(resources.files("service.api") / "templates")))
 
 
 def safe_next(target: str | None) -> str:
@@ -334,32 +273,9 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
     def analysis_context(analysis_id: int) -> dict:
         analysis = found(studies.get_analysis(database, analysis_id), "analysis", analysis_id)
         context = design_context(analysis["design_id"])
-        letters = {f["name"]: f["letter"] for f in context["legend"]}
-        units = {f["name"]: f["unit"] for f in context["legend"]}
-        levels = design_levels(context["design"], context["study"])
-        inputs = analysis["inputs"]
-        if analysis["kind"] == "optimisation":
-            return {**context, "analysis": analysis, "letters": letters,
-                    "figures": analysis_figures(analysis, levels, letters, units, [], None),
-                    "equations": {}}
-        response = inputs["response"]
-        runs = [r for r in context["runs"] if r["id"] in set(inputs["runs"])]
-        if "diagnostics" in analysis:  # the fitted table's rows were these runs, in run order
-            analysis = {**analysis, "diagnostics": [
-                {**row, "run": run["run_order"]}
-                for row, run in zip(analysis["diagnostics"], runs, strict=True)]}
-        figures = analysis_figures(analysis, levels, letters, units, runs, inputs["target"])
-        equations = {}
-        if "coefficients" in analysis:
-            equations["coded"] = equation(response, analysis["coefficients"]["coded"], letters)
-            if analysis["coefficients"].get("actual"):
-                equations["actual"] = equation(response, analysis["coefficients"]["actual"],
-                                               letters)
-        step_columns = [("step", "Step"), *[(f["name"], f["letter"]) for f in context["legend"]],
-                        (response, response)]
-        return {**context, "analysis": analysis, "letters": letters, "figures": figures,
-                "equations": equations, "fit_rows": fit_rows(analysis.get("fit") or {}),
-                "target": inputs["target"], "step_columns": step_columns}
+        view = stored_view(analysis, context["design"], context["study"], context["runs"],
+                           context["legend"])
+        return {**context, "view": view, "analysis": analysis}
 
     @router.post("/designs/{design_id}/optimise")
     def optimise_form(request: Request, design_id: int, analysis_id: int = Form(...),

@@ -1,6 +1,7 @@
 """The figures of one analysed design, as Plotly figures (JSON for plotly.js): Design-Expert's
-diagnostic set for a fitted surface, the Pareto chart and half-normal plot of a screening,
-the path of a steepest ascent, the desirability ramps of an optimisation.
+diagnostic set for a fitted surface (Box–Cox included), the Pareto chart and half-normal
+plot of a screening, the path of a steepest ascent, the desirability ramps and overlay plot
+of an optimisation.
 
 Every figure is data, so a test can check it by its numbers (the target contour's points
 lie where the model predicts the target) rather than by its pixels.
@@ -19,8 +20,10 @@ from scipy import stats
 from doe.coding import Factor
 from doe.optimize import Goal
 from doe.surface import ResponseSurface
+from service.reports.equations import averaged_over_blocks, significant
 
 GRID_POINTS = 41
+RUN_ORDER = "run (in run order)"
 NORMAL_TICKS_PERCENT = (1, 5, 10, 20, 30, 50, 70, 80, 90, 95, 99)
 
 
@@ -40,8 +43,10 @@ def listed(values) -> list:
     return np.asarray(values, dtype=float).tolist()
 
 
-def _figure(name: str, title: str, traces: list, x_title: str, y_title: str,
-            **layout) -> Figure:
+def plot(name: str, title: str, traces: list, x_title: str, y_title: str,
+         **layout) -> Figure:
+    """A 2-D figure in the reports' style: ``traces`` with the axis titles, powers of ten
+    written as such."""
     figure = go.Figure(traces)
     figure.update_layout({"title": title, "xaxis_title": x_title, "yaxis_title": y_title,
                           "template": "simple_white", "height": 380,
@@ -55,11 +60,8 @@ def _figure(name: str, title: str, traces: list, x_title: str, y_title: str,
 
 def coded_surface(output: dict) -> ResponseSurface:
     """The fitted surface in coded units, for the average block when the fit has blocks."""
-    coefficients = {c["term"]: c["estimate"] for c in output["coefficients"]["coded"]}
-    blocks = [v for k, v in coefficients.items() if k.startswith("Block[")]
-    coefficients = {k: v for k, v in coefficients.items() if not k.startswith("Block[")}
-    if blocks:
-        coefficients["Intercept"] += sum(blocks) / (len(blocks) + 1)
+    coefficients = {c["term"]: c["estimate"]
+                    for c in averaged_over_blocks(output["coefficients"]["coded"])}
     return ResponseSurface.from_equation(output["factors"], coefficients)
 
 
@@ -68,25 +70,38 @@ def parameter_count(output: dict) -> int:
     return len(output["coefficients"]["coded"])
 
 
+def residual_kind(output: dict) -> tuple[str, str]:
+    """The residuals the diagnostic plots show: the externally studentized ones, or the
+    raw residuals where those are undefined (a run with leverage 1, or under two residual
+    degrees of freedom), with the axis label that says so."""
+    if all("studentized_external" in r for r in output["diagnostics"]):
+        return "studentized_external", "externally studentized residual"
+    return "residual", ("residual (studentized residuals undefined: a run has leverage 1 "
+                        "or the fit has under 2 residual df)")
+
+
 def normal_probability_figure(output: dict) -> Figure:
     """Normal probability plot of the externally studentized residuals (Blom's plotting
-    positions), with the line through their quartiles."""
-    rows = sorted(output["diagnostics"], key=lambda r: r["studentized_external"])
-    residual = np.array([r["studentized_external"] for r in rows])
+    positions), with the line through their quartiles; of the raw residuals where the
+    studentized ones are undefined."""
+    key, label = residual_kind(output)
+    rows = sorted(output["diagnostics"], key=lambda r: r[key])
+    residual = np.array([r[key] for r in rows])
     n = len(rows)
     quantile = stats.norm.ppf((np.arange(1, n + 1) - 0.375) / (n + 0.25))
     q1, q3 = np.percentile(residual, [25, 75])
     z1, z3 = stats.norm.ppf([0.25, 0.75])
     slope = (z3 - z1) / (q3 - q1) if q3 > q1 else 1.0
     ends = np.array([residual.min(), residual.max()])
-    return _figure(
-        "normal-probability", "Normal probability of the studentized residuals",
+    return plot(
+        "normal-probability", "Normal probability of the "
+        + ("studentized residuals" if key != "residual" else "residuals"),
         [go.Scatter(x=listed(residual), y=listed(quantile), mode="markers", name="runs",
                     text=[f"run {r['run']}" for r in rows]),
          go.Scatter(x=listed(ends), y=listed(z1 + slope * (ends - q1)), mode="lines",
                     name="quartile line",
                     line={"dash": "dash", "color": "black"})],
-        "externally studentized residual", "normal % probability",
+        label, "normal % probability",
         yaxis={"tickvals": stats.norm.ppf(np.array(NORMAL_TICKS_PERCENT) / 100).tolist(),
                "ticktext": [str(p) for p in NORMAL_TICKS_PERCENT]})
 
@@ -109,20 +124,23 @@ def _limit_lines(limit: float | None, x: list) -> list:
 
 
 def residual_figures(output: dict) -> list[Figure]:
-    """Studentized residuals against the predicted values and against the run order."""
+    """Studentized residuals against the predicted values and against the run order, with
+    the Bonferroni outlier limit; raw residuals, without a limit, where the studentized
+    ones are undefined."""
     rows = output["diagnostics"]
-    residual = [r["studentized_external"] for r in rows]
-    limit = outlier_limit(output)
+    key, label = residual_kind(output)
+    residual = [r[key] for r in rows]
+    limit = outlier_limit(output) if key != "residual" else None
     figures = []
-    for name, title, x, label in (
+    for name, title, x, x_label in (
             ("residuals-predicted", "Residuals against predicted",
              [r["predicted"] for r in rows], f"predicted {output['response']}"),
             ("residuals-run", "Residuals against run order", [r["run"] for r in rows],
-             "run (in run order)")):
-        figures.append(_figure(name, title, [
+             output.get("run_axis", RUN_ORDER))):
+        figures.append(plot(name, title, [
             go.Scatter(x=x, y=residual, mode="markers", name="runs",
                        text=[f"run {r['run']}" for r in rows]), *_limit_lines(limit, x)],
-            label, "externally studentized residual"))
+            x_label, label))
     return figures
 
 
@@ -132,7 +150,7 @@ def predicted_actual_figure(output: dict) -> Figure:
     actual = [r["actual"] for r in rows]
     predicted = [r["predicted"] for r in rows]
     ends = [min(actual + predicted), max(actual + predicted)]
-    return _figure("predicted-actual", "Predicted against actual", [
+    return plot("predicted-actual", "Predicted against actual", [
         go.Scatter(x=actual, y=predicted, mode="markers", name="runs",
                    text=[f"run {r['run']}" for r in rows]),
         go.Scatter(x=ends, y=ends, mode="lines", name="predicted = actual",
@@ -141,7 +159,8 @@ def predicted_actual_figure(output: dict) -> Figure:
 
 
 def influence_figures(output: dict) -> list[Figure]:
-    """Cook's distance with the median of F(p, n − p), and leverage with 2p/n, by run."""
+    """Cook's distance with the median of F(p, n − p), and leverage with 2p/n, by run;
+    no Cook's distance where a run's leverage is 1 (it is undefined)."""
     rows = output["diagnostics"]
     n, p = len(rows), parameter_count(output)
     runs = [r["run"] for r in rows]
@@ -150,12 +169,14 @@ def influence_figures(output: dict) -> list[Figure]:
             ("cooks-distance", "Cook's distance", "cooks_distance",
              float(stats.f.ppf(0.5, p, n - p)) if n > p else None, "median of F(p, n − p)"),
             ("leverage", "Leverage", "leverage", 2 * p / n, "2p/n")):
+        if not all(key in r for r in rows):  # Cook's distance of a run with leverage 1
+            continue
         traces = [go.Bar(x=runs, y=[r[key] for r in rows], name=title)]
         if limit is not None:
             traces.append(go.Scatter(x=[min(runs), max(runs)], y=[limit, limit], mode="lines",
                                      name=f"{label} = {limit:.3g}",
                                      line={"dash": "dot", "color": "red"}))
-        figures.append(_figure(name, title, traces, "run (in run order)", title))
+        figures.append(plot(name, title, traces, output.get("run_axis", RUN_ORDER), title))
     return figures
 
 
@@ -172,7 +193,7 @@ def perturbation_figure(output: dict, letters: dict[str, str]) -> Figure:
         traces.append(go.Scatter(x=listed(sweep), y=listed(surface.predict(points)),
                                  mode="lines",
                                  name=letters.get(name, name)))
-    return _figure("perturbation", "Perturbation (others at the design's centre)", traces,
+    return plot("perturbation", "Perturbation (others at the design's centre)", traces,
                    "deviation from the reference point (coded)", output["response"])
 
 
@@ -222,7 +243,7 @@ def contour_figure(output: dict, levels: dict[str, Factor], letters: dict[str, s
         xs, ys = target_line(x, y, z, target)
         traces.append(go.Scatter(x=xs, y=ys, mode="lines", name=f"target {target:.4g}",
                                  line={"color": "red", "width": 3}))
-    return _figure("contour", f"Contours of {output['response']}: "
+    return plot("contour", f"Contours of {output['response']}: "
                    f"{letters[pair[0]]} and {letters[pair[1]]}, others at the centre", traces,
                    _axis(pair[0], letters, units), _axis(pair[1], letters, units),
                    height=500)
@@ -266,7 +287,7 @@ def pareto_figure(output: dict, letters: dict[str, str]) -> Figure:
             traces.append(go.Scatter(x=[value, value], y=[names[0], names[-1]], mode="lines",
                                      name=f"{label} {value:.3g}",
                                      line={"dash": dash, "color": "black"}))
-    return _figure("pareto", "Pareto chart of |t| with the t and Bonferroni limits", traces,
+    return plot("pareto", "Pareto chart of |t| with the t and Bonferroni limits", traces,
                    "|t| of the effect", "effect")
 
 
@@ -279,11 +300,11 @@ def half_normal_figure(output: dict, letters: dict[str, str]) -> Figure:
     lenth = output.get("lenth")
     pse = lenth["pse"] if lenth else 2 * output["effects"][0]["std_error"]
     top = max(r["half_normal_quantile"] for r in rows)
-    significant = set(output["significant"].get("p-value") or [])
-    return _figure("half-normal", "Half-normal plot of the effects", [
+    chosen = set(output["significant"].get("p-value") or [])
+    return plot("half-normal", "Half-normal plot of the effects", [
         go.Scatter(x=listed(magnitude), y=[r["half_normal_quantile"] for r in rows],
                    mode="markers+text", name="effects",
-                   text=[letters.get(r["term"], r["term"]) if r["term"] in significant else ""
+                   text=[letters.get(r["term"], r["term"]) if r["term"] in chosen else ""
                          for r in rows], textposition="middle right",
                    hovertext=[r["term"] for r in rows],
                    marker={"color": ["grey" if r["is_dummy"] else "#c0392b" for r in rows]}),
@@ -293,13 +314,98 @@ def half_normal_figure(output: dict, letters: dict[str, str]) -> Figure:
         "|effect|", "half-normal quantile")
 
 
-def ascent_figure(output: dict) -> Figure:
-    """The response along the steepest-ascent path, steps numbered from 1."""
+def ascent_figure(output: dict, target: float | None = None) -> Figure:
+    """The response along the steepest-ascent path, steps numbered from 1, with the
+    target when there is one."""
     steps = output["steps"]
     response = output["response"]
-    return _figure("ascent", "Response along the path", [
-        go.Scatter(x=[s["step"] for s in steps], y=[s[response] for s in steps],
-                   mode="lines+markers", name=response)], "step of the path", response)
+    x = [s["step"] for s in steps]
+    traces = [go.Scatter(x=x, y=[s[response] for s in steps], mode="lines+markers",
+                         name=response)]
+    if target is not None:
+        traces.append(go.Scatter(x=[min(x), max(x)], y=[target, target], mode="lines",
+                                 name=f"target {target:.4g}",
+                                 line={"dash": "dash", "color": "black"}))
+    return plot("ascent", "Response along the path", traces, "step of the path",
+                   response)
+
+
+def box_cox_figure(output: dict) -> Figure | None:
+    """Design-Expert's Box–Cox plot: ln SS_E against λ, the limit of the best λ's interval,
+    the best λ and the current λ = 1 (:mod:`doe.transforms`); None without the profile."""
+    profile = output.get("box_cox") or {}
+    if "lambda" not in profile:
+        return None
+    lambdas, ln_ss = profile["lambda"], profile["ln_residual_ss"]
+    low, high = min(ln_ss), max(ln_ss)
+    traces = [go.Scatter(x=lambdas, y=ln_ss, mode="lines", name="ln SS_E(λ)"),
+              go.Scatter(x=[lambdas[0], lambdas[-1]], y=[profile["ln_residual_ss_limit"]] * 2,
+                         mode="lines", name=f"{100 * (1 - profile['alpha']):g} % limit",
+                         line={"dash": "dot", "color": "red"})]
+    for value, label, colour in ((profile["best_lambda"], "best λ", "green"),
+                                 (profile["current_lambda"], "current λ", "blue"),
+                                 (profile["ci_low"], "interval", "red"),
+                                 (profile["ci_high"], "interval", "red")):
+        if value is not None:
+            traces.append(go.Scatter(x=[value, value], y=[low, high], mode="lines",
+                                     name=f"{label} {value:.3g}",
+                                     line={"color": colour, "width": 1}))
+    return plot("box-cox", f"Box–Cox plot: {profile['advice']}", traces, "λ",
+                   "ln(residual SS)")
+
+
+def influential_pair(output: dict) -> tuple[str, str]:
+    """The two factors with the largest linear coded coefficient over the responses."""
+    size = {f: max((abs(row["estimate"]) for rows in output["surfaces"].values()
+                    for row in rows if row["term"] == f), default=0.0)
+            for f in output["factors"]}
+    ranked = sorted(output["factors"], key=lambda f: -size[f])
+    return ranked[0], ranked[1]
+
+
+def overlay_figure(output: dict, levels: dict[str, Factor], letters: dict[str, str],
+                   units: dict[str, str],
+                   bands: dict[str, tuple[float, float]] | None = None) -> Figure | None:
+    """Design-Expert's overlay plot: over the two most influential factors, the other
+    factors at the best solution, the region where every response's ŷ lies inside its band
+    (its goal's limits unless ``bands`` are given) shaded, each band's edges as lines and
+    the best solution flagged; None for one factor or without the surfaces."""
+    factors = output.get("factors") or []
+    if len(factors) < 2 or not output.get("surfaces") or not output["solutions"]:
+        return None
+    surfaces = {r: coded_surface({"factors": factors, "coefficients": {"coded": rows}})
+                for r, rows in output["surfaces"].items()}
+    bands = bands or {g["response"]: (g["lower"], g["upper"]) for g in output["goals"]}
+    best = output["solutions"][0]
+    pair = influential_pair(output)
+    coded = np.linspace(-1, 1, GRID_POINTS)
+    xa, xb = np.meshgrid(coded, coded)
+    points = np.tile([best["coded"][f] for f in factors], (xa.size, 1))
+    points[:, factors.index(pair[0])] = xa.ravel()
+    points[:, factors.index(pair[1])] = xb.ravel()
+    x, y = levels[pair[0]].to_actual(coded), levels[pair[1]].to_actual(coded)
+    inside = np.ones(xa.shape, dtype=bool)
+    lines = []
+    for response, (lower, upper) in bands.items():
+        z = surfaces[response].predict(points).reshape(xa.shape)
+        inside &= (z >= lower) & (z <= upper)
+        for value, label in ((lower, "lower"), (upper, "upper")):
+            xs, ys = target_line(x, y, z, value)
+            lines.append(go.Scatter(x=xs, y=ys, mode="lines",
+                                    name=f"{response} {label} {value:.4g}",
+                                    line={"width": 2}))
+    traces = [go.Heatmap(x=listed(x), y=listed(y), z=inside.astype(int).tolist(), zmin=0,
+                         zmax=1, showscale=False, name="every band met",
+                         colorscale=[[0, "#d9d9d9"], [1, "#ffe45c"]]),
+              *lines,
+              go.Scatter(x=[best["actual"][pair[0]]], y=[best["actual"][pair[1]]],
+                         mode="markers", name="solution 1",
+                         marker={"symbol": "star", "size": 14, "color": "red"})]
+    others = ", ".join(f"{letters[f]} = {significant(best['actual'][f])}" for f in factors
+                       if f not in pair)
+    return plot("overlay", f"Overlay: where every response meets its band (yellow); "
+                   f"{others or 'no other factor'}", traces, _axis(pair[0], letters, units),
+                   _axis(pair[1], letters, units), height=500)
 
 
 def ramp_figures(output: dict) -> list[Figure]:
@@ -321,7 +427,7 @@ def ramp_figures(output: dict) -> list[Figure]:
                                      mode="markers",
                                      name=f"solution 1: {value:.4g}",
                                      marker={"size": 11, "color": "red"}))
-        figures.append(_figure(f"ramp-{goal.response}", f"Desirability ramp of "
+        figures.append(plot(f"ramp-{goal.response}", f"Desirability ramp of "
                                f"{goal.response} ({goal.kind})", traces, goal.response,
                                "desirability", height=300))
     return figures
@@ -331,16 +437,18 @@ def analysis_figures(output: dict, levels: list[Factor], letters: dict[str, str]
                      units: dict[str, str], runs: list[dict],
                      target: float | None) -> list[Figure]:
     """Every figure the analysis supports, in the order a report shows them."""
+    by_name = {f.name: f for f in levels}
     if "solutions" in output:
-        return ramp_figures(output)
+        overlay = overlay_figure(output, by_name, letters, units)
+        return [*ramp_figures(output), *([overlay] if overlay else [])]
     if output["design"] == "steepest-ascent":
-        return [ascent_figure(output)]
+        return [ascent_figure(output, target)]
     if output["design"] == "plackett-burman":
         return [pareto_figure(output, letters), half_normal_figure(output, letters)]
-    by_name = {f.name: f for f in levels}
+    box_cox = box_cox_figure(output)
     figures = [normal_probability_figure(output), *residual_figures(output),
                predicted_actual_figure(output), *influence_figures(output),
-               perturbation_figure(output, letters)]
+               *([box_cox] if box_cox else []), perturbation_figure(output, letters)]
     if len(output["factors"]) >= 2:
         figures += [contour_figure(output, by_name, letters, units, runs, target),
                     surface_figure(output, by_name, letters, units)]

@@ -36,10 +36,23 @@ def term_text(term: str, letters: dict[str, str]) -> str:
     return "·".join(pieces)
 
 
+def averaged_over_blocks(coefficients: list[dict]) -> list[dict]:
+    """Coefficient records with the treatment-coded ``Block[…]`` terms folded into the
+    intercept as their mean over every block (the base block's being 0): the model of the
+    average block, as Design-Expert writes its equations."""
+    blocks = [c["estimate"] for c in coefficients if c["term"].startswith("Block[")]
+    if not blocks:
+        return coefficients
+    shift = sum(blocks) / (len(blocks) + 1)
+    return [{**c, "estimate": c["estimate"] + shift} if c["term"] == "Intercept" else c
+            for c in coefficients if not c["term"].startswith("Block[")]
+
+
 def equation(response: str, coefficients: list[dict], letters: dict[str, str],
              digits: int = 4) -> str:
     """``response = b0 + b1·A − b2·B + …`` from coefficient records (``term``,
-    ``estimate``), the intercept first."""
+    ``estimate``), the intercept first, for the average block."""
+    coefficients = averaged_over_blocks(coefficients)
     intercept = next((c["estimate"] for c in coefficients if c["term"] == "Intercept"), 0.0)
     text = f"{response} = {significant(intercept, digits)}"
     for c in coefficients:

@@ -1,34 +1,40 @@
 """Campaign reports: one content dict, rendered as JSON, CSV tables or self-contained HTML.
 
 :func:`campaign_report` gathers the study, every stage's output, the verification
-curves and the provenance of every run; :func:`html_report` renders it with inline
-SVG figures (matplotlib) so the page needs no network access; :func:`csv_table`
-writes one of its tables.
+curves and the provenance of every run; :func:`html_report` renders it as one page whose
+stages are shown as the design report shows an analysis (:mod:`service.reports.analysis_view`),
+with plotly.js inline so the page needs no network access; :func:`csv_table` writes one of
+its tables.
 """
 
 from __future__ import annotations
 
-import base64
-import io
-from importlib import resources
-
-import matplotlib
-
-matplotlib.use("Agg")
-
-import jinja2
-import matplotlib.pyplot as plt
-import numpy as np
+from plotly.offline import get_plotlyjs
 
 from doe.analysis import jsonable
-from doe.surface import ResponseSurface
-from service.reports.analysis_figures import coded_surface
+from doe.coding import Factor
+from service.reports.analysis_figures import overlay_figure, ramp_figures
+from service.reports.analysis_view import (
+    STUDY_SECTIONS,
+    analysis_view,
+    factor_legend,
+    settings_rows,
+)
+from service.reports.campaign_figures import curves_figure, residuals_figure
 from service.reports.spreadsheet import csv_text
-from service.workflows.calibration import campaign_status, reported_failure, stage_table
+from service.reports.templating import environment, number
+from service.workflows.calibration import (
+    campaign_status,
+    reported_failure,
+    stage_table,
+    verification_tolerance,
+)
+from service.workflows.design_factory import study_factor
 from storage import campaigns, studies
 from storage.database import Database
 
-TEMPLATES = resources.files("service.reports") / "templates"
+PROVENANCE_COLUMNS = ("run_id", "stage", "state", "attempts", "seed", "fidelity", "failed",
+                      "failure_mode", "quasi_static", "wall_s")
 
 
 def _provenance(run: dict, stage: str) -> dict:
@@ -75,7 +81,9 @@ def campaign_report(db: Database, campaign_id: int) -> dict:
         tables["screening_effects"] = screening["analysis"]["effects"]
         tables["screening_anova"] = screening["analysis"]["anova"]
     if "steps" in (outputs.get("ascent") or {}):
-        tables["ascent_steps"] = outputs["ascent"]["steps"]
+        tables["ascent_steps"] = [  # numbered from 1, as its best step
+            {"step": i, **{k: v for k, v in s.items() if k != "step_index"}}
+            for i, s in enumerate(outputs["ascent"]["steps"], start=1)]
     bbd = outputs.get("box_behnken")
     if bbd:
         analysis = bbd["analysis"]
@@ -139,185 +147,118 @@ def _cell(value) -> object:
     return repr(value) if isinstance(value, dict | list) else value
 
 
-def _svg(figure) -> str:
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="svg", bbox_inches="tight")
-    plt.close(figure)
-    return "data:image/svg+xml;base64," + base64.b64encode(buffer.getvalue()).decode()
+def _levels(rows: list[dict]) -> list[Factor]:
+    return [Factor(f["name"], f["low"], f["high"], scale=f["scale"]) for f in rows]
 
 
-def pareto_figure(screening: dict) -> str:
-    """Pareto chart of |t| with the t and Bonferroni limits (seed paper Fig. 8 style)."""
-    effects = [e for e in screening["analysis"]["effects"] if e.get("t_value") is not None]
-    effects.sort(key=lambda e: abs(e["t_value"]))
-    pareto = screening["analysis"]["pareto"]
-    figure, axes = plt.subplots(figsize=(6, 3.6))
-    axes.barh([e["term"] for e in effects], [abs(e["t_value"]) for e in effects],
-              color=["#c0392b" if e["effect"] > 0 else "#2471a3" for e in effects])
-    for value, label, style in ((pareto["t_limit"], "t limit", "--"),
-                                (pareto["bonferroni_limit"], "Bonferroni limit", ":")):
-        if value is not None:
-            axes.axvline(value, color="k", linestyle=style, label=f"{label} {value:.3f}")
-    axes.set_xlabel("|t| of the effect (red: positive, blue: negative)")
-    axes.legend(loc="lower right", fontsize=8)
-    return _svg(figure)
+def screening_view(study: dict, screening: dict) -> dict:
+    """The screening's analysis as the design report shows one."""
+    analysis = screening["analysis"]
+    by_name = {f["name"]: study_factor(f) for f in study["factors"]}
+    return analysis_view(analysis, factor_legend(study, analysis["factors"]),
+                         [by_name[f] for f in analysis["factors"]], [], None)
 
 
-def half_normal_figure(screening: dict) -> str:
-    """Half-normal plot of the absolute effects; dummies in grey."""
-    rows = screening["analysis"]["half_normal"]
-    figure, axes = plt.subplots(figsize=(5, 3.6))
-    for row in rows:
-        colour = "0.6" if row["is_dummy"] else "#c0392b"
-        axes.scatter(row["abs_effect"], row["half_normal_quantile"], color=colour)
-        axes.annotate(row["term"], (row["abs_effect"], row["half_normal_quantile"]),
-                      fontsize=7, xytext=(3, 2), textcoords="offset points")
-    axes.set_xlabel("|effect|")
-    axes.set_ylabel("half-normal quantile")
-    return _svg(figure)
+def ascent_view(study: dict, settings: dict, chosen: list[str], ascent: dict) -> dict:
+    """The path as a steepest-ascent analysis: steps numbered from 1 (the numbering of its
+    best step), against the aim the path ran for."""
+    by_name = {f["name"]: study_factor(f) for f in study["factors"]}
+    path = {"design": "steepest-ascent", "response": settings["response"],
+            "best_step": ascent["best_step"], "notes": ascent.get("notes", []),
+            "steps": [{**s, "step": i} for i, s in enumerate(ascent["steps"], start=1)]}
+    return analysis_view(path, factor_legend(study, chosen), [by_name[f] for f in chosen], [],
+                         ascent.get("aim", settings["target"]))
 
 
-def ascent_figure(ascent: dict, response: str, target: float) -> str:
-    """Response and relative error (Eq. 5) along the path."""
-    steps = ascent["steps"]
-    x = [s["step_index"] + 1 for s in steps]
-    figure, axes = plt.subplots(figsize=(5.5, 3.4))
-    axes.plot(x, [s[response] for s in steps], "o-", label=response)
-    axes.axhline(target, color="k", linestyle="--", label=f"target {target:g}")
-    axes.set_xlabel("step of the path")
-    axes.set_ylabel(response)
-    other = axes.twinx()
-    other.plot(x, [s["relative_error_percent"] for s in steps], "s:", color="#c0392b")
-    other.set_ylabel("relative error (%)", color="#c0392b")
-    axes.legend(loc="upper left", fontsize=8)
-    return _svg(figure)
-
-
-def surface_of(bbd: dict) -> ResponseSurface:
-    """The fitted second-order surface (coded units) of a Box–Behnken stage, for the
-    average block when the fit has blocks."""
-    return coded_surface(bbd["analysis"])
-
-
-def contour_figures(bbd: dict, optimum: dict, alpha: float = 0.05) -> list[tuple[str, str]]:
-    """Contours for each significant two-factor interaction (the largest one if none is)."""
+def box_behnken_views(study: dict, settings: dict, outputs: dict) -> dict:
+    """The Box–Behnken fit over its own region with its design points and the aim's
+    contour, and the optimum as an optimisation: its ramp, and the overlay of the band
+    the verification accepts (the aim ± the tolerance)."""
+    bbd, optimum = outputs["box_behnken"], outputs.get("optimum")
     analysis = bbd["analysis"]
-    factors = analysis["factors"]
-    interactions = [r for r in analysis["anova"] if ":" in str(r["source"])
-                    and r.get("p_value") is not None]
-    chosen = [r["source"] for r in interactions if r["p_value"] < alpha]
-    if not chosen and interactions:
-        chosen = [max(interactions, key=lambda r: r["sum_sq"])["source"]]
-    surface = surface_of(bbd)
-    grid = np.linspace(-1, 1, 41)
-    figures = []
-    for name in chosen:
-        a, b = name.split(":")
-        xa, xb = np.meshgrid(grid, grid)
-        points = np.tile([optimum["coded"][f] for f in factors], (xa.size, 1))
-        points[:, factors.index(a)] = xa.ravel()
-        points[:, factors.index(b)] = xb.ravel()
-        z = surface.predict(points).reshape(xa.shape)
-        figure, axes = plt.subplots(figsize=(4.6, 3.8))
-        shown = axes.contourf(xa, xb, z, levels=14, cmap="viridis")
-        axes.contour(xa, xb, z, levels=14, colors="k", linewidths=0.3)
-        figure.colorbar(shown, ax=axes, label=analysis["response"])
-        axes.plot(optimum["coded"][a], optimum["coded"][b], "r*", markersize=12)
-        axes.set_xlabel(f"{a} (coded)")
-        axes.set_ylabel(f"{b} (coded)")
-        axes.set_title(f"{name}, others at the optimum", fontsize=9)
-        figures.append((name, _svg(figure)))
-    return figures
+    region = outputs["ascent"]["next_levels"]
+    legend = factor_legend(study, analysis["factors"], region)
+    levels = _levels(region)
+    runs = [{"actual": {f.name: float(f.to_actual(row[f.name])) for f in levels}}
+            for row in bbd.get("runs", [])]
+    aim = optimum["aim"] if optimum else settings["target"]
+    views = {"box_behnken": analysis_view(analysis, legend, levels, runs, aim)}
+    if optimum:
+        response = settings["response"]
+        lower, upper = optimum["limits"]
+        solved = {"kind": "optimisation", "factors": analysis["factors"],
+                  "surfaces": {response: analysis["coefficients"]["coded"]},
+                  "goals": [{"response": response, "goal": "target", "target": aim,
+                             "lower": lower, "upper": upper, "importance": 3.0}],
+                  "solutions": [{**s, "predicted": {response: s["predicted"]}}
+                                for s in optimum["solutions"]],
+                  "notes": optimum["notes"]}
+        view = analysis_view(solved, legend, levels, [], None)
+        tolerance = verification_tolerance(settings) / 100.0
+        band = tuple(sorted((aim * (1 - tolerance), aim * (1 + tolerance))))
+        letters = view["letters"]
+        units = {f["name"]: f.get("unit") for f in legend}
+        overlay = overlay_figure(solved, {f.name: f for f in levels}, letters, units,
+                                 {response: band})
+        view["figures"] = [*ramp_figures(solved), *([overlay] if overlay else [])]
+        view["band_percent"] = 100 * tolerance
+        views["optimum"] = view
+    return views
 
 
-def fit_figures(bbd: dict) -> tuple[str, str]:
-    """Predicted against actual, and residuals against predicted."""
-    rows = bbd["analysis"]["diagnostics"]
-    actual = [r["actual"] for r in rows]
-    predicted = [r["predicted"] for r in rows]
-    figure, axes = plt.subplots(figsize=(4.2, 3.8))
-    axes.scatter(actual, predicted)
-    low, high = min(actual + predicted), max(actual + predicted)
-    axes.plot([low, high], [low, high], "k--", linewidth=0.8)
-    axes.set_xlabel("actual")
-    axes.set_ylabel("predicted")
-    first = _svg(figure)
-    figure, axes = plt.subplots(figsize=(4.2, 3.8))
-    residual = [r.get("studentized_internal", r["residual"]) for r in rows]
-    axes.scatter(predicted, residual)
-    axes.axhline(0, color="k", linewidth=0.8)
-    axes.set_xlabel("predicted")
-    axes.set_ylabel("studentized residual" if "studentized_internal" in rows[0]
-                    else "residual")
-    return first, _svg(figure)
-
-
-def curves_figure(curves: list[dict], target: float) -> str:
-    """Force–displacement curves of the verification runs against the measured peak."""
-    figure, axes = plt.subplots(figsize=(6, 3.8))
-    for curve in curves:
-        axes.plot(np.asarray(curve["displacement_m"]) * 1e3, curve["force_n"],
-                  label=f"packing seed {curve['seed']}", linewidth=1)
-    axes.axhline(target, color="k", linestyle="--", label=f"measured peak {target:g} N")
-    axes.set_xlabel("displacement (mm)")
-    axes.set_ylabel("force (N)")
-    axes.legend(fontsize=7)
-    return _svg(figure)
-
-
-def residuals_figure(before: list[dict], after: list[dict] | None) -> str:
-    """Relative residuals (%) per condition and feature with ±2 se, before and after."""
-    labels = [f"{r['condition']} · {r['feature']}" for r in before]
-    y = np.arange(len(labels))
-    figure, axes = plt.subplots(figsize=(7, 0.22 * len(labels) + 1.2))
-    series = [("model as calibrated", before, -0.15, "#c0392b")]
-    if after:
-        series.append(("with the added effect", after, 0.15, "#2471a3"))
-    for label, rows, shift, colour in series:
-        axes.errorbar([100 * r["residual"] for r in rows], y + shift,
-                      xerr=[200 * r["residual_se"] for r in rows], fmt="o", color=colour,
-                      markersize=3, linewidth=0.8, label=label)
-    axes.axvline(0, color="k", linewidth=0.8)
-    axes.set_yticks(y, labels, fontsize=7)
-    axes.invert_yaxis()
-    axes.set_xlabel("(measured − simulated) / simulated (%), bars ±2 se")
-    axes.legend(fontsize=7, loc="lower right")
-    return _svg(figure)
-
-
-def figures_of(content: dict) -> dict:
-    """Every figure the campaign's stages support, as data URIs."""
-    outputs = content["outputs"]
+def campaign_views(content: dict) -> dict:
+    """Every stage's view and the campaign's own figures, for :func:`html_report`."""
+    outputs, study = content["outputs"], content["study"]
     settings = content["campaign"]["settings"]
-    figures: dict = {}
+    views: dict = {"legend": factor_legend(study, [f["name"] for f in study["factors"]]),
+                   "sections": {name: settings_rows(study.get(name))
+                                for name in STUDY_SECTIONS if name != "measured"},
+                   "figures": []}
+    views["letters"] = {f["name"]: f["letter"] for f in views["legend"]}
     if outputs.get("discrepancy"):
-        figures["residuals"] = residuals_figure(
-            outputs["discrepancy"]["residuals"], (outputs.get("after") or {}).get("residuals"))
-        return figures
+        views["figures"].append(residuals_figure(
+            outputs["discrepancy"]["residuals"], (outputs.get("after") or {}).get("residuals")))
+        return views
     if outputs.get("screening"):
-        figures["pareto"] = pareto_figure(outputs["screening"])
-        figures["half_normal"] = half_normal_figure(outputs["screening"])
-    if "steps" in (outputs.get("ascent") or {}):
-        figures["ascent"] = ascent_figure(outputs["ascent"], settings["response"],
-                                          settings["target"])
-    if outputs.get("box_behnken") and outputs.get("optimum"):
-        figures["contours"] = contour_figures(outputs["box_behnken"], outputs["optimum"])
-        figures["predicted"], figures["residuals"] = fit_figures(outputs["box_behnken"])
+        views["screening"] = screening_view(study, outputs["screening"])
+    if "best_step" in (outputs.get("ascent") or {}):
+        views["ascent"] = ascent_view(study, settings, outputs["screening"]["chosen"],
+                                      outputs["ascent"])
+    if outputs.get("box_behnken"):
+        views |= box_behnken_views(study, settings, outputs)
     if content["curves"]:
-        figures["curves"] = curves_figure(content["curves"], settings["target"])
-    return figures
+        views["curves"] = curves_figure(content["curves"], settings["target"])
+        views["figures"].append(views["curves"])
+    return views
+
+
+def shared_values(values: set) -> str:
+    """What many runs share, in words: up to three values, or the range of more numbers."""
+    if len(values) > 3 and all(isinstance(v, int | float) for v in values):
+        return f"{number(min(values))} to {number(max(values))} ({len(values)} values)"
+    return ", ".join(number(v) for v in sorted(values, key=str))
+
+
+def provenance_summary(rows: list[dict]) -> dict:
+    """The provenance table's columns that are the same for many runs, as their values in
+    words, and the rest of its columns per run."""
+    distinct = {key: shared_values({r[key] for r in rows if r.get(key) is not None})
+                for key in ("engine_version", "fidelity", "time_step_s", "particles", "bonds")}
+    return {"distinct": distinct,
+            "rows": [{k: r.get(k) for k in PROVENANCE_COLUMNS} for r in rows],
+            "retried": sum(1 for r in rows if (r.get("attempts") or 0) > 1)}
 
 
 def html_report(content: dict) -> str:
-    """The report as one self-contained HTML page (figures inline, no scripts)."""
-    environment = jinja2.Environment(
-        loader=jinja2.FunctionLoader(
-            lambda name: TEMPLATES.joinpath(name).read_text()),
-        autoescape=True)
-    environment.filters["num"] = lambda v: ("" if v is None else f"{v:.4g}"
-                                            if isinstance(v, float) else str(v))
+    """The report as one self-contained HTML page (figures drawn by inline plotly.js)."""
+    views = campaign_views(content)
+    figures = [*views["figures"], *(f for key in ("screening", "ascent", "box_behnken",
+                                                  "optimum") if key in views
+                                    for f in views[key]["figures"])]
     template = ("discrepancy.html.j2" if content["campaign"]["settings"].get("workflow")
                 == "discrepancy" else "report.html.j2")
-    return environment.get_template(template).render(
-        c=content, figures=figures_of(content), outputs=content["outputs"],
-        settings=content["campaign"]["settings"])
+    return environment(strict=False).get_template(template).render(
+        c=content, views=views, outputs=content["outputs"],
+        settings=content["campaign"]["settings"],
+        provenance=provenance_summary(content["tables"]["provenance"]),
+        plotly_js=get_plotlyjs() if figures else None)

@@ -817,12 +817,17 @@ def failure_share(per_seed: list[dict], study: dict) -> dict:
             "modes": dict(modes)}
 
 
+def verification_tolerance(settings: dict) -> float:
+    """How close, in percent of the target, the verification packings' mean must come."""
+    return float(settings["verification"].get("tolerance_percent",
+                                              DEFAULT_TOLERANCE_PERCENT))
+
+
 def verdict(verification: dict, settings: dict) -> dict:
     """Whether the optimum is verified: the mean over every verification packing within
     ``verification.tolerance_percent`` of the target, and at least 90 % of the packings
     failing in the intended mode. Also whether the mean's 95 % interval holds the target."""
-    tolerance = float(settings["verification"].get("tolerance_percent",
-                                                   DEFAULT_TOLERANCE_PERCENT))
+    tolerance = verification_tolerance(settings)
     overall, failure = verification["all"], verification["failure"]
     within = abs(overall["relative_error_percent"]) <= tolerance
     interval = overall.get("mean_ci95")

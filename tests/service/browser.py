@@ -4,6 +4,7 @@ what a loaded page reports (console errors, the requests it made)."""
 import os
 from contextlib import contextmanager
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import pytest
 
@@ -70,3 +71,36 @@ def screenshot(driver, name: str) -> Path:
     path = ARTIFACTS / f"{name}.png"
     driver.save_screenshot(str(path))
     return path
+
+
+def on_host(urls: list[str], base: str) -> list[str]:
+    """The URLs that leave the server's host (data: URLs stay)."""
+    host = urlsplit(base).netloc
+    return [u for u in urls if not u.startswith("data:") and urlsplit(u).netloc != host]
+
+
+def wait_for_figures(driver, timeout_s: float = 60) -> int:
+    """Wait until plotly.js has drawn every figure of the page; their number."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    WebDriverWait(driver, timeout_s).until(lambda d: d.execute_script(
+        "return [...document.querySelectorAll('.plot')]"
+        ".every(p => p.classList.contains('js-plotly-plot'))"))
+    return len(driver.find_elements("css selector", ".plot"))
+
+
+def overflowing_tables(driver) -> list[str]:
+    """The tables wider than the block that holds them: cut off or scrolled at the window's
+    width (each by its id, else its first words)."""
+    return driver.execute_script(
+        "return [...document.querySelectorAll('table')]"
+        ".filter(t => t.offsetParent !== null"
+        " && t.getBoundingClientRect().width > t.parentElement.clientWidth + 1)"
+        ".map(t => t.id || t.innerText.slice(0, 60))")
+
+
+def figure_data(driver, anchor: str) -> dict:
+    """The Plotly figure drawn in the figure element ``#<anchor>``: its data, as the server
+    sent it."""
+    return driver.execute_script(
+        f"return JSON.parse(document.querySelector('#{anchor} .plot').dataset.figure)")

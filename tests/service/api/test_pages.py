@@ -5,7 +5,6 @@ no console error and no request leaving the host."""
 
 import io
 import re
-from urllib.parse import urlsplit
 
 import httpx
 import numpy as np
@@ -13,7 +12,17 @@ import pandas as pd
 import pytest
 
 from service.api.session import COOKIE
-from tests.service.browser import chromium, console_errors, requested_urls, screenshot
+from tests.service.browser import (
+    chromium,
+    console_errors,
+    figure_data,
+    on_host,
+    overflowing_tables,
+    requested_urls,
+    screenshot,
+    wait_for_figures,
+)
+from tests.service.fitted import polynomial
 from tests.service.server import STUDY, start_server, wait_done
 
 TOKEN = "s3cret"
@@ -264,15 +273,22 @@ def test_a_paths_best_step_is_numbered_as_its_table(server):
     assert rows == [str(i) for i in range(1, len(runs) + 1)]
 
 
-def test_an_unknown_id_is_a_404(server):
-    reply = logged_in(server).get("/designs/999999")
-    assert reply.status_code == 404 and "design 999999 does not exist" in reply.text
+@pytest.mark.parametrize("path", ["/designs/999999", f"{API}/designs/999999/report",
+                                  f"{API}/analyses/999999/report"])
+def test_an_unknown_id_is_a_404(server, path):
+    reply = logged_in(server).get(path)
+    assert reply.status_code == 404 and " 999999 does not exist" in reply.text
 
 
-def on_host(urls: list[str], base: str) -> list[str]:
-    """The URLs that leave the server's host (data: URLs stay)."""
-    host = urlsplit(base).netloc
-    return [u for u in urls if not u.startswith("data:") and urlsplit(u).netloc != host]
+def test_the_report_of_a_design_without_analyses_says_so_and_needs_the_session(server,
+                                                                              external):
+    _, design = external
+    path = f"{API}/designs/{design['id']}/report"
+    assert httpx.get(f"{server}{path}").status_code == 401
+    reply = logged_in(server).get(path)
+    assert reply.status_code == 200
+    assert "No analysis of this design is stored yet." in reply.text
+    assert "<script" not in reply.text  # no figure, so no plotly.js
 
 
 def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server, tmp_path):
@@ -342,7 +358,7 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
         assert driver.find_element(By.ID, "target").get_attribute("value") == "628"
         driver.find_element(By.CSS_SELECTOR, "#analyse button").click()
         wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, ".plot .main-svg")) >= 8)
-        contour = figure_data(driver, "contour")
+        contour = figure_data(driver, "figure-contour")
         analysis_id = int(driver.current_url.rsplit("/", 1)[1])
         check(driver, "analysis")
         driver.execute_script("document.getElementById('figure-contour').scrollIntoView()")
@@ -351,8 +367,18 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
         wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, "#figure-ramp-Fb_N .main-svg"))
         best = [c.text for c in driver.find_elements(By.CSS_SELECTOR,
                                                      "#solutions tbody tr:first-child td")]
-        ramp = figure_data(driver, "ramp-Fb_N")
+        ramp = figure_data(driver, "figure-ramp-Fb_N")
+        optimisation_id = int(driver.current_url.rsplit("/", 1)[1])
         check(driver, "optimisation")
+
+        driver.get(f"{server}/designs/{design_id}")
+        driver.find_element(By.ID, "design-report").click()
+        drawn = wait_for_figures(driver)
+        overlay = figure_data(driver, f"figure-a{optimisation_id}-overlay")
+        report_figures = driver.execute_script(
+            "return [...document.querySelectorAll('figure')].map(f => f.id)")
+        overflowing = overflowing_tables(driver)
+        check(driver, "design-report")
 
         running = create(server, f"/studies/{simulated['id']}/designs",
                          {"kind": "box-behnken", "factors": ["A", "B", "C", "H"]})
@@ -371,6 +397,12 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
                    for e in driver.find_elements(By.CSS_SELECTOR, ".opblock-summary-path"))
         check(driver, "docs")
     assert problems == {name: {"errors": [], "off_host": []} for name in problems}
+    # the design's report: the analysis and the optimisation, every figure drawn, every
+    # table within the page
+    assert drawn == len(report_figures) and overflowing == []
+    assert {f"figure-a{analysis_id}-box-cox", f"figure-a{analysis_id}-contour",
+            f"figure-a{optimisation_id}-ramp-Fb_N",
+            f"figure-a{optimisation_id}-overlay"} <= set(report_figures)
     # the target line lies where the fitted model (C at its centre) predicts 628 N, and
     # near where the plane behind the noisy sheet gives it
     model = httpx.get(f"{server}{API}/analyses/{analysis_id}", headers=AUTH).json()
@@ -393,25 +425,17 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
     y, d = np.array(curve["x"]), np.array(curve["y"])
     assert y[np.argmax(d)] == pytest.approx(628, abs=(y[1] - y[0]))
     assert d.max() == pytest.approx(1.0, abs=0.02) and d.min() == 0.0
-
-
-def polynomial(coefficients: list[dict], coded_values: dict):
-    """A fitted model's ŷ from its coefficient records (``A``, ``A:B``, ``A^2`` terms)."""
-    total = 0.0
-    for c in coefficients:
-        value = c["estimate"]
-        if c["term"] != "Intercept":
-            for piece in c["term"].split(":"):
-                name, _, power = piece.partition("^")
-                value = value * coded_values[name] ** int(power or 1)
-        total = total + value
-    return total
-
-
-def figure_data(driver, name: str) -> dict:
-    """The Plotly figure a page drew in ``#figure-<name>``: its data, as the server sent."""
-    return driver.execute_script(
-        f"return JSON.parse(document.querySelector('#figure-{name} .plot').dataset.figure)")
+    # the overlay shades exactly where the model, C at solution 1, lies inside the limits
+    optimum = httpx.get(f"{server}{API}/analyses/{optimisation_id}", headers=AUTH).json()
+    (goal,) = optimum["goals"]
+    shaded = overlay["data"][0]
+    a, b = np.meshgrid(coded(STUDY["factors"][0], shaded["x"]),
+                       coded(STUDY["factors"][1], shaded["y"]))
+    at_grid = {"A": a, "B": b, "C": optimum["solutions"][0]["coded"]["C"]}
+    predicted = polynomial(optimum["surfaces"]["Fb_N"], at_grid)
+    inside = (predicted >= goal["lower"]) & (predicted <= goal["upper"])
+    assert 0 < inside.sum() < inside.size
+    assert (np.array(shaded["z"]) == inside).mean() > 0.995
 
 
 def coded(factor: dict, actual):

@@ -43,8 +43,23 @@ def coded(factor: Factor, actual):
 def test_a_fitted_surface_has_the_design_expert_diagnostic_set(fitted):
     _, figures = fitted
     assert list(figures) == ["normal-probability", "residuals-predicted", "residuals-run",
-                             "predicted-actual", "cooks-distance", "leverage", "perturbation",
-                             "contour", "surface"]
+                             "predicted-actual", "cooks-distance", "leverage", "box-cox",
+                             "perturbation", "contour", "surface"]
+
+
+def test_the_box_cox_plot_keeps_a_response_that_is_quadratic_in_the_factors(fitted):
+    """The known surface is a quadratic of y itself, so λ = 1 is best and inside the
+    interval; the plot draws the profile and marks both λs."""
+    output, figures = fitted
+    profile = output["box_cox"]
+    assert profile["best_lambda"] == pytest.approx(1.0, abs=0.02)
+    assert profile["advice"].startswith("none")
+    curve = figures["box-cox"]["data"][0]
+    assert curve["x"] == profile["lambda"] and curve["y"] == profile["ln_residual_ss"]
+    marked = {t["name"].split()[0] + " " + t["name"].split()[1]: t["x"][0]
+              for t in figures["box-cox"]["data"][2:]}
+    assert marked["best λ"] == pytest.approx(profile["best_lambda"])
+    assert marked["current λ"] == 1.0
 
 
 def test_the_target_contour_lies_where_the_known_surface_gives_the_target(fitted):
@@ -116,8 +131,68 @@ def test_an_optimisation_has_a_ramp_per_goal_peaking_at_its_target():
     output = optimize_responses(table, [{"response": "y", "goal": "target", "target": 520.0,
                                          "lower": 480.0, "upper": 560.0}], ["A", "B", "C"],
                                 "box-behnken", None, LEVELS, 16, 0, 5, units="coded")
-    (ramp,) = analysis_figures(output, LEVELS, LETTERS, UNITS, [], None)
+    ramp, _ = analysis_figures(output, LEVELS, LETTERS, UNITS, [], None)
     curve, marker = json.loads(ramp.json)["data"]
     y, d = np.array(curve["x"]), np.array(curve["y"])
     assert np.interp([480.0, 520.0, 560.0], y, d) == pytest.approx([0.0, 1.0, 0.0], abs=0.01)
     assert marker["x"][0] == pytest.approx(output["solutions"][0]["predicted"]["y"])
+
+
+def test_the_overlay_shades_where_every_response_meets_its_limits():
+    """Two known responses with in-range goals: a grid point is shaded exactly when both
+    known surfaces lie inside their limits there (the other factor at solution 1), and
+    each limit's line lies on the known surface's value."""
+    design = box_behnken(["A", "B", "C"], center_points=3)
+    table = design.coded.copy()
+    table["y"] = known(table.A, table.B, table.C)
+    table["w"] = 40 + 8 * table.B - 5 * table.C + 3 * table.B * table.C
+    goals = [{"response": "y", "goal": "in-range", "lower": 470.0, "upper": 560.0},
+             {"response": "w", "goal": "in-range", "lower": 36.0, "upper": 46.0}]
+    output = optimize_responses(table, goals, ["A", "B", "C"], "box-behnken", None, LEVELS,
+                                16, 0, 5, units="coded")
+    figures = {f.name: json.loads(f.json) for f in
+               analysis_figures(output, LEVELS, LETTERS, UNITS, [], None)}
+    assert list(figures) == ["ramp-y", "ramp-w", "overlay"]
+    shaded, *lines, star = figures["overlay"]["data"]
+    assert figures["overlay"]["layout"]["xaxis"]["title"]["text"].startswith("A:")
+    assert figures["overlay"]["layout"]["yaxis"]["title"]["text"].startswith("B:")
+    a = coded(LEVELS[0], shaded["x"])
+    b = coded(LEVELS[1], shaded["y"])
+    c = output["solutions"][0]["coded"]["C"]
+    aa, bb = np.meshgrid(a, b)
+    y = known(aa, bb, c)
+    w = 40 + 8 * bb - 5 * c + 3 * bb * c
+    expected = (y >= 470) & (y <= 560) & (w >= 36) & (w <= 46)
+    assert 0 < expected.sum() < expected.size
+    assert (np.array(shaded["z"]) == expected).mean() > 0.995
+    upper_y = next(t for t in lines if t["name"] == "y upper 560")
+    points = np.array([(x_, y_) for x_, y_ in zip(upper_y["x"], upper_y["y"], strict=True)
+                       if x_ is not None])
+    assert np.allclose(known(coded(LEVELS[0], points[:, 0]), coded(LEVELS[1], points[:, 1]),
+                             c), 560.0, atol=0.5)
+    best = output["solutions"][0]["actual"]
+    assert (star["x"][0], star["y"][0]) == (best["A"], best["B"])
+
+
+def test_with_a_run_of_leverage_1_the_plots_show_raw_residuals_and_no_cooks_distance():
+    """A 3-factor Box–Behnken design with one centre point: the quadratic model gives the
+    centre leverage 1, so the studentized residuals and Cook's distance are undefined; the
+    residual plots show the raw residuals, with no outlier limit, and say why."""
+    design = box_behnken(["A", "B", "C"], center_points=1)
+    table = design.coded.copy()
+    rng = np.random.default_rng(5)
+    table["y"] = known(table.A, table.B, table.C) + rng.standard_normal(len(table))
+    output = analyze_table(table, "y", ["A", "B", "C"], "box-behnken", None, LEVELS,
+                           units="coded")
+    assert max(r["leverage"] for r in output["diagnostics"]) == pytest.approx(1.0)
+    runs = [{"actual": {f.name: float(f.to_actual(row[f.name])) for f in LEVELS}}
+            for _, row in table.iterrows()]
+    figures = {f.name: json.loads(f.json)
+               for f in analysis_figures(output, LEVELS, LETTERS, UNITS, runs, None)}
+    assert "cooks-distance" not in figures and "leverage" in figures
+    for name in ("residuals-predicted", "residuals-run"):
+        (points,) = figures[name]["data"]  # no outlier-limit lines
+        assert points["y"] == [r["residual"] for r in output["diagnostics"]]
+        assert "undefined" in figures[name]["layout"]["yaxis"]["title"]["text"]
+    normal = figures["normal-probability"]["data"][0]
+    assert sorted(normal["x"]) == sorted(r["residual"] for r in output["diagnostics"])

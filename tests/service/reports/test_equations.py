@@ -25,3 +25,11 @@ def test_an_equation_starts_with_the_intercept_and_signs_each_term():
                     {"term": "B", "estimate": -20.0}, {"term": "A^2", "estimate": -1.2e-9}]
     assert equation("Fb_N", coefficients, {"A": "A", "B": "B"}) == \
         "Fb_N = 596.2 + 51.19·A − 20·B − 1.2×10⁻⁹·A²"
+
+
+def test_an_equation_is_written_for_the_average_block():
+    """Treatment-coded blocks 0, 3 and 6 over the base: the average block's intercept is
+    10 + (0 + 3 + 6)/3 = 13, and no block term is written."""
+    coefficients = [{"term": "Intercept", "estimate": 10.0}, {"term": "A", "estimate": 2.0},
+                    {"term": "Block[b]", "estimate": 3.0}, {"term": "Block[c]", "estimate": 6.0}]
+    assert equation("y", coefficients, {"A": "A"}) == "y = 13 + 2·A"

@@ -18,7 +18,16 @@ import yaml
 
 from service.cli.demo import SEED_DATA
 from service.cli.main import main
-from tests.service.browser import chromium, console_errors, screenshot
+from tests.service.browser import (
+    chromium,
+    console_errors,
+    figure_data,
+    on_host,
+    overflowing_tables,
+    requested_urls,
+    screenshot,
+    wait_for_figures,
+)
 from tests.service.server import start_server
 
 pytestmark = pytest.mark.slow  # DEM campaigns: minutes
@@ -48,7 +57,9 @@ def campaign(tmp_path_factory):
         created = httpx.post(f"{base}/api/v1/studies/{study['id']}/campaigns",
                              json={"specimens": 1, "seed": 0,
                                    "verification": {"extra_specimens": 1}}).json()
-        deadline = time.monotonic() + 900
+        # a guard against a hung campaign, not a speed goal: on a loaded 2-core machine
+        # the campaign has taken 442–911 s
+        deadline = time.monotonic() + 1800
         while time.monotonic() < deadline:
             status = httpx.get(f"{base}/api/v1/campaigns/{created['id']}").json()
             if status["state"] != "running":
@@ -96,29 +107,34 @@ def test_the_cli_writes_the_report_as_html_json_and_csv(campaign, tmp_path, caps
     anova = pd.read_csv(tmp_path / "box_behnken_anova.csv")
     assert list(anova["source"]) == [r["source"] for r in
                                      content["outputs"]["box_behnken"]["analysis"]["anova"]]
-    assert "<img" in (tmp_path / "report.html").read_text()
+    assert 'data-figure="' in (tmp_path / "report.html").read_text()
 
 
 def test_the_html_report_renders_in_headless_chromium(campaign, tmp_path):
     base, status, _ = campaign
     with chromium(tmp_path / "profile") as driver:
         driver.get(f"{base}/api/v1/campaigns/{status['id']}/report?format=html")
-        images = driver.execute_script(
-            "return Array.from(document.images).map(i => [i.alt, i.complete, i.naturalWidth])")
+        drawn = wait_for_figures(driver)
+        anchors = driver.execute_script(
+            "return [...document.querySelectorAll('figure')].map(f => f.id)")
+        curves = figure_data(driver, "figure-curves")
         errors = console_errors(driver)
-        shot = screenshot(driver, "campaign-report")
-        external = driver.execute_script(
-            "return Array.from(document.querySelectorAll('[src],[href]'))"
-            ".map(e => e.getAttribute('src') || e.getAttribute('href'))"
-            ".filter(u => !u.startsWith('data:') && !u.startsWith('#'))")
-    alts = [alt for alt, _, _ in images]
-    assert {"Pareto chart of |t| with the t and Bonferroni limits",
-            "Predicted against actual",
-            "Force–displacement curves of the verification runs"} <= set(alts)
-    assert any(alt.startswith("Response surface: ") for alt in alts)
-    assert all(complete and width > 0 for _, complete, width in images), images
-    assert errors == []
-    assert external == []
+        off_host = on_host(requested_urls(driver), base)
+        overflowing = overflowing_tables(driver)
+        shot = screenshot(driver, "campaign-report-dem")
+        driver.execute_script("document.getElementById('figure-bbd-contour').scrollIntoView()")
+        screenshot(driver, "campaign-report-dem-contour")
+    assert {"figure-screening-pareto", "figure-bbd-predicted-actual", "figure-bbd-contour",
+            "figure-optimum-overlay", "figure-curves"} <= set(anchors)
+    assert drawn == len(anchors)
+    # one curve per verification packing, each peaking at the force the run reported
+    report = httpx.get(f"{base}/api/v1/campaigns/{status['id']}/report", timeout=60).json()
+    peaks = {r["seed"]: r["value"] for r in report["outputs"]["verification"]["runs"]}
+    drawn_peaks = {int(c["name"].rsplit(" ", 1)[1]): max(c["y"]) for c in curves["data"]
+                   if c["name"].startswith("packing seed")}
+    assert drawn_peaks.keys() == peaks.keys()
+    assert all(drawn_peaks[s] == pytest.approx(peaks[s], rel=1e-6) for s in peaks)
+    assert errors == [] and off_host == [] and overflowing == []
     assert shot.stat().st_size > 10_000
 
 

@@ -79,7 +79,7 @@ def test_a_hidden_moisture_effect_is_named_calibrated_and_the_gap_shrinks(servic
     page = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}/report",
                      params={"format": "html"}).text
     assert "Where the model disagrees" in page and "The gap before and after" in page
-    assert page.count("data:image/svg+xml;base64,") == 1
+    assert page.count('<figure id="figure-residuals">') == 1
     gap = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}/report",
                     params={"format": "csv", "table": "gap"}).text
     assert gap.splitlines()[0] == "condition,feature,residual_before,residual_after,residual_se"

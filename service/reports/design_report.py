@@ -1,0 +1,58 @@
+"""The report of one analysed design: its factors, specimen and rig, its run sheet, and
+each analysis chosen (the latest per response and the latest optimisation by default) with
+Design-Expert's tables, equations and figures; one self-contained HTML page."""
+
+from __future__ import annotations
+
+from plotly.offline import get_plotlyjs
+
+from service.reports.analysis_view import (
+    STUDY_SECTIONS,
+    factor_legend,
+    settings_rows,
+    stored_view,
+)
+from service.reports.templating import environment
+from storage import studies
+from storage.database import Database
+
+
+def latest_analyses(db: Database, design_id: int) -> list[int]:
+    """The latest analysis of each response, in the order they were first analysed, then
+    the latest optimisation."""
+    latest: dict[str, int] = {}
+    optimisation = None
+    for row in studies.design_analyses(db, design_id):
+        if row["kind"] == "optimisation":
+            optimisation = row["id"]
+        else:
+            latest[row["inputs"]["response"]] = row["id"]
+    return [*latest.values(), *([optimisation] if optimisation else [])]
+
+
+def _title(analysis: dict) -> str:
+    if analysis["kind"] == "optimisation":
+        goals = ", ".join(f"{g['response']} {g['goal']}" for g in analysis["goals"])
+        return f"Optimisation {analysis['id']}: {goals}"
+    model = analysis["inputs"].get("model") or "the design's default"
+    return f"Analysis {analysis['id']}: {analysis['response']}, {model} model"
+
+
+def design_report(db: Database, design_id: int, analysis_ids: list[int]) -> str:
+    """The HTML report of design ``design_id`` with the analyses ``analysis_ids`` (each of
+    this design)."""
+    design = studies.get_design(db, design_id)
+    study = studies.get_study(db, design["study_id"])
+    runs = studies.design_runs(db, design_id)
+    legend = factor_legend(study, design["factors"], (design["parameters"] or {}).get("levels"))
+    items = []
+    for analysis_id in analysis_ids:
+        analysis = studies.get_analysis(db, analysis_id)
+        items.append({"title": _title(analysis),
+                      "view": stored_view(analysis, design, study, runs, legend)})
+    responses = list(dict.fromkeys(k for r in runs for k in (r["responses"] or {})))
+    has_figures = any(item["view"]["figures"] for item in items)
+    return environment().get_template("design_report.html.j2").render(
+        design=design, study=study, runs=runs, legend=legend, responses=responses,
+        sections={name: settings_rows(study[name]) for name in STUDY_SECTIONS},
+        analyses=items, plotly_js=get_plotlyjs() if has_figures else None)
