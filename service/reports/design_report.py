@@ -4,15 +4,13 @@ Design-Expert's tables, equations and figures; one self-contained HTML page."""
 
 from __future__ import annotations
 
-from plotly.offline import get_plotlyjs
-
 from service.reports.analysis_view import (
     STUDY_SECTIONS,
     factor_legend,
     settings_rows,
     stored_view,
 )
-from service.reports.templating import environment
+from service.reports.templating import environment, plotly_js
 from storage import studies
 from storage.database import Database
 
@@ -55,4 +53,4 @@ def design_report(db: Database, design_id: int, analysis_ids: list[int]) -> str:
     return environment().get_template("design_report.html.j2").render(
         design=design, study=study, runs=runs, legend=legend, responses=responses,
         sections={name: settings_rows(study[name]) for name in STUDY_SECTIONS},
-        analyses=items, plotly_js=get_plotlyjs() if has_figures else None)
+        analyses=items, plotly_js=plotly_js() if has_figures else None)

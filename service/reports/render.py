@@ -9,8 +9,6 @@ its tables.
 
 from __future__ import annotations
 
-from plotly.offline import get_plotlyjs
-
 from doe.analysis import jsonable
 from doe.coding import Factor
 from service.reports.analysis_figures import overlay_figure, ramp_figures
@@ -22,14 +20,14 @@ from service.reports.analysis_view import (
 )
 from service.reports.campaign_figures import curves_figure, residuals_figure
 from service.reports.spreadsheet import csv_text
-from service.reports.templating import environment, number
+from service.reports.templating import environment, number, plotly_js
 from service.workflows.calibration import (
     campaign_status,
     reported_failure,
     stage_table,
     verification_tolerance,
 )
-from service.workflows.design_factory import study_factor
+from service.workflows.design_factory import region_factor, study_factor
 from storage import campaigns, studies
 from storage.database import Database
 
@@ -147,26 +145,26 @@ def _cell(value) -> object:
     return repr(value) if isinstance(value, dict | list) else value
 
 
-def _levels(rows: list[dict]) -> list[Factor]:
-    return [Factor(f["name"], f["low"], f["high"], scale=f["scale"]) for f in rows]
+def study_levels(study: dict, names: list[str]) -> list[Factor]:
+    """The study's factors ``names``, in that order."""
+    by_name = {f["name"]: study_factor(f) for f in study["factors"]}
+    return [by_name[name] for name in names]
 
 
 def screening_view(study: dict, screening: dict) -> dict:
     """The screening's analysis as the design report shows one."""
     analysis = screening["analysis"]
-    by_name = {f["name"]: study_factor(f) for f in study["factors"]}
     return analysis_view(analysis, factor_legend(study, analysis["factors"]),
-                         [by_name[f] for f in analysis["factors"]], [], None)
+                         study_levels(study, analysis["factors"]), [], None)
 
 
 def ascent_view(study: dict, settings: dict, chosen: list[str], ascent: dict) -> dict:
     """The path as a steepest-ascent analysis: steps numbered from 1 (the numbering of its
     best step), against the aim the path ran for."""
-    by_name = {f["name"]: study_factor(f) for f in study["factors"]}
     path = {"design": "steepest-ascent", "response": settings["response"],
             "best_step": ascent["best_step"], "notes": ascent.get("notes", []),
             "steps": [{**s, "step": i} for i, s in enumerate(ascent["steps"], start=1)]}
-    return analysis_view(path, factor_legend(study, chosen), [by_name[f] for f in chosen], [],
+    return analysis_view(path, factor_legend(study, chosen), study_levels(study, chosen), [],
                          ascent.get("aim", settings["target"]))
 
 
@@ -178,7 +176,7 @@ def box_behnken_views(study: dict, settings: dict, outputs: dict) -> dict:
     analysis = bbd["analysis"]
     region = outputs["ascent"]["next_levels"]
     legend = factor_legend(study, analysis["factors"], region)
-    levels = _levels(region)
+    levels = [region_factor(f) for f in region]
     runs = [{"actual": {f.name: float(f.to_actual(row[f.name])) for f in levels}}
             for row in bbd.get("runs", [])]
     aim = optimum["aim"] if optimum else settings["target"]
@@ -261,4 +259,4 @@ def html_report(content: dict) -> str:
         c=content, views=views, outputs=content["outputs"],
         settings=content["campaign"]["settings"],
         provenance=provenance_summary(content["tables"]["provenance"]),
-        plotly_js=get_plotlyjs() if figures else None)
+        plotly_js=plotly_js() if figures else None)

@@ -3,16 +3,25 @@ shared section templates (:file:`service/reports/templates/sections.html.j2`).""
 
 from __future__ import annotations
 
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
 import jinja2
+from plotly.offline import get_plotlyjs
 
 from service.reports.equations import significant
 
 UNIT_SUFFIXES = (("_n_per_m", "N/m"), ("_m_s", "m/s"), ("_percent", "%"), ("_pa", "Pa"),
                  ("_n", "N"), ("_j", "J"), ("_m", "m"), ("_s", "s"))
 REPORT_TEMPLATES = Path(str(resources.files("service.reports") / "templates"))
+
+
+@cache
+def plotly_js() -> str:
+    """plotly.js as the plotly package ships it (4.6 MB), read once per process, for the
+    reports to inline."""
+    return get_plotlyjs()
 
 
 def number(value) -> str:

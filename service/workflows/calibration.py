@@ -67,7 +67,7 @@ from doe.coding import Factor
 from doe.designs import box_behnken, box_behnken_blocks, plackett_burman
 from doe.errors import DoeError
 from doe.steepest import best_step, relative_error_percent
-from service.workflows.design_factory import make_runs, study_factor
+from service.workflows.design_factory import make_runs, region_factor, study_factor
 from service.workflows.driver import StageOutcome
 from storage import studies
 from storage.database import Database
@@ -557,8 +557,7 @@ def finish_ascent(study: dict, settings: dict, runs: list[dict], campaign: dict
 
 
 def _bbd_levels(campaign: dict) -> list[Factor]:
-    return [Factor(f["name"], f["low"], f["high"], scale=f["scale"])
-            for f in campaign["outputs"]["ascent"]["next_levels"]]
+    return [region_factor(f) for f in campaign["outputs"]["ascent"]["next_levels"]]
 
 
 def start_box_behnken(study: dict, settings: dict, campaign: dict) -> list[DesignSpec]:

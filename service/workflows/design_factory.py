@@ -15,10 +15,16 @@ def study_factor(row: dict) -> Factor:
     return Factor(row["name"], row["low"], row["high"], scale=row["scale"], unit=row["unit"])
 
 
+def region_factor(row: dict) -> Factor:
+    """A stored level row (``name``, ``low``, ``high``, ``scale``: a design's own region)
+    as a :class:`doe.coding.Factor`."""
+    return Factor(row["name"], row["low"], row["high"], scale=row["scale"])
+
+
 def design_levels(design: dict, study: dict) -> list[Factor]:
     """The levels a design's coded values refer to: those it stored (a campaign's
     Box–Behnken region), else its study's factors."""
-    stored = {f["name"]: Factor(f["name"], f["low"], f["high"], scale=f["scale"])
+    stored = {f["name"]: region_factor(f)
               for f in (design["parameters"] or {}).get("levels") or []}
     by_name = stored or {f["name"]: study_factor(f) for f in study["factors"]}
     return [by_name[f] for f in design["factors"]]
