@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast lint bench serve clean
+.PHONY: venv demo acceptance test test-fast lint bench serve clean
 
 # Runtime dependencies at the versions of docker/requirements.lock: the tests run on what
 # the image ships.
@@ -19,14 +19,19 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/bondcal demo --output demo-output
 
+# The DEM campaign's acceptance test, on what `make demo` wrote (not part of `make test`).
+acceptance: $(STAMP)
+	$(BIN)/python -m pytest tests/acceptance --demo-output demo-output
+
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-# The whole suite, one test module per worker process, as many workers as cores.
+# The whole suite but the acceptance tests, one test module per worker process, as many
+# workers as cores.
 PARALLEL := -n auto --dist loadfile
 
 test: $(STAMP) lint
-	$(BIN)/python -m pytest $(PARALLEL) --durations=25
+	$(BIN)/python -m pytest $(PARALLEL) --durations=30
 
 # All but the tests marked slow, of one area if given: make test-fast AREA=tests/doe
 test-fast: $(STAMP)

@@ -21,6 +21,20 @@ SEED = ROOT / "service" / "seed_paper"
 REFERENCE_DATA = ROOT / "tests" / "doe" / "data"
 EMBEDDED_WORKERS = ("0", "1")  # the Dask worker names of the test servers' pools
 WARM_UP = "from dem_core.simulate import warm_up; warm_up()"
+ACCEPTANCE = ROOT / "tests" / "acceptance"
+
+
+def pytest_addoption(parser):
+    parser.addoption("--demo-output", metavar="FOLDER",
+                     help="run the acceptance tests (tests/acceptance/) on the folder that "
+                          "`make demo` wrote; without it they are not collected")
+
+
+def pytest_ignore_collect(collection_path, config):
+    """The acceptance tests run only on a demo's output (``make acceptance``)."""
+    if collection_path == ACCEPTANCE and not config.getoption("--demo-output"):
+        return True
+    return None
 
 
 def pytest_configure(config):
@@ -30,9 +44,10 @@ def pytest_configure(config):
     The cache is ``$BONDCAL_NUMBA_CACHE/tests`` (default ``~/.cache/bondcal/numba/tests``):
     ``kernels/`` for the test processes and their children (``NUMBA_CACHE_DIR``),
     ``workers/<name>/`` copies of it for the embedded Dask workers.  The warm-up packs a
-    specimen of its own, so that the packing kernels are compiled too.
+    specimen of its own, so that the packing kernels are compiled too.  The acceptance
+    tests only read a demo's output and need none of it.
     """
-    if hasattr(config, "workerinput"):
+    if hasattr(config, "workerinput") or config.getoption("--demo-output"):
         return
     root = Path(os.environ.get("BONDCAL_NUMBA_CACHE",
                                Path.home() / ".cache" / "bondcal" / "numba")) / "tests"

@@ -5,7 +5,12 @@
 # λ = 1 the seed's published optimum gives 132 N at this resolution, a fifth of the 628 N
 # EDEM gave, and the failure force of a flexural failure scales with the core's strength
 # (README, "Bond radius ratio", for the λ that would carry EDEM's numbers over instead).
-# `make demo` runs it; so does `bondcal calibrate service/seed_paper/campaign.yaml`.
+# The verification also runs an axial tension test on the calibration packings, a validation
+# test in another rig. The seed prints its tension results only as relative errors (Table 8),
+# not as forces, so the 150 N measured here is a placeholder: the demo shows the validation
+# step working, and that test's relative error says nothing about the stem.
+# `make demo` runs it; so does `bondcal calibrate service/seed_paper/campaign.yaml`;
+# `make acceptance` then checks what it wrote (tests/acceptance/).
 study:
   name: seed paper two-layer stem (Caragana korshinskii)
   factors:
@@ -47,6 +52,12 @@ study:
     kind: three-point-bending
   measured:
     peak_force_n: 628.0
+    validation:
+    - name: axial tension
+      rig:
+        kind: tension
+      response: peak_force_n
+      measured: 150.0
 campaign:
   response: peak_force_n
   specimens: 3

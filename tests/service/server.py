@@ -58,24 +58,3 @@ def wait_done(base, design_id, timeout_s=60, headers=None):
         time.sleep(0.2)
     raise AssertionError(f"design {design_id} did not finish: {design}")
 
-
-def box_behnken_with_results(server, name, external=True) -> tuple[dict, list[dict]]:
-    """A 15-run Box–Behnken design over A, B, C on a new study named ``name``, with the
-    stand-in's Fb = 500 + 100·A − 40·B as results: posted one by one when ``external``,
-    else run by the server."""
-    study = httpx.post(f"{server}/api/v1/studies", json={
-        **STUDY, "name": name,
-        "simulator": "external" if external else "dem_core"})
-    design = httpx.post(f"{server}/api/v1/studies/{study.json()['id']}/designs",
-                        json={"kind": "box-behnken", "factors": ["A", "B", "C"],
-                              "seed": 4}).json()
-    runs = httpx.get(f"{server}/api/v1/designs/{design['id']}/runs").json()["items"]
-    if external:
-        for run in runs:
-            fb = 500 + 100 * run["coded"]["A"] - 40 * run["coded"]["B"]
-            posted = httpx.post(f"{server}/api/v1/runs/{run['id']}/result",
-                                json={"responses": {"Fb_N": fb}})
-            assert posted.status_code == 200, posted.text
-    else:
-        wait_done(server, design["id"])
-    return design, runs

@@ -1,4 +1,6 @@
-"""The REST API against a real uvicorn server with real Dask worker processes."""
+"""The REST API: its contract in process (``api``), and against a real uvicorn server with
+real Dask worker processes (``server``) where the test is about the pool, the wire
+(chunked bodies, the event stream), the process (kill -9, its log) or load."""
 
 import json
 import os
@@ -10,12 +12,16 @@ import httpx
 import pytest
 
 from doe.analysis import analyze_table
+from service.cli.main import main
 from tests.conftest import SEED
+from tests.service.api.contract import TOKEN
+from tests.service.inprocess import as_client
 from tests.service.server import STUDY, free_port, start_server, wait_done
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
+    """A real server, shared by the module's tests that need one."""
     process, base = start_server(tmp_path_factory.mktemp("api"))
     yield base
     process.terminate()
@@ -47,40 +53,38 @@ def test_a_box_behnken_design_runs_on_the_pool_and_is_analysed(server):
                                           "C (coded)")
 
 
-def test_external_design_takes_posted_results_once(server):
-    study_id = httpx.post(f"{server}/api/v1/studies", json={
+def test_external_design_takes_posted_results_once(api):
+    study_id = api.post("/api/v1/studies", json={
         **STUDY, "name": "ext", "simulator": "external"}).json()["id"]
-    design = httpx.post(f"{server}/api/v1/studies/{study_id}/designs",
-                        json={"kind": "plackett-burman", "external": True}).json()
-    runs = httpx.get(f"{server}/api/v1/designs/{design['id']}/runs").json()["items"]
+    design = api.post(f"/api/v1/studies/{study_id}/designs",
+                      json={"kind": "plackett-burman", "external": True}).json()
+    runs = api.get(f"/api/v1/designs/{design['id']}/runs").json()["items"]
     assert len(runs) == 8 and all(r["state"] == "queued" for r in runs)
-    first = httpx.post(f"{server}/api/v1/runs/{runs[0]['id']}/result",
-                       json={"responses": {"Fb_N": 612.0}})
+    first = api.post(f"/api/v1/runs/{runs[0]['id']}/result",
+                     json={"responses": {"Fb_N": 612.0}})
     assert first.status_code == 200 and first.json()["state"] == "succeeded"
-    again = httpx.post(f"{server}/api/v1/runs/{runs[0]['id']}/result",
-                       json={"responses": {"Fb_N": 613.0}})
+    again = api.post(f"/api/v1/runs/{runs[0]['id']}/result",
+                     json={"responses": {"Fb_N": 613.0}})
     assert again.status_code == 409
-    assert httpx.get(f"{server}/api/v1/runs/{runs[0]['id']}").json()["result"]["responses"] \
+    assert api.get(f"/api/v1/runs/{runs[0]['id']}").json()["result"]["responses"] \
         == {"Fb_N": 612.0}
 
 
-def test_stateless_analysis_returns_exactly_the_cli_json(server, seed_table):
+def test_stateless_analysis_returns_exactly_the_cli_json(api, seed_table, capsys):
     table = seed_table("table2_pb_runs_as_printed")
-    response = httpx.post(f"{server}/api/v1/analyses", json={
+    response = api.post("/api/v1/analyses", json={
         "rows": table.to_dict("records"), "response": "Fb_N", "design": "plackett-burman"})
     assert response.status_code == 200, response.text
-    cli = subprocess.run([sys.executable, "-m", "service.cli", "analyze",
-                          str(SEED / "table2_pb_runs_as_printed.csv"), "--response", "Fb_N",
-                          "--design", "plackett-burman", "--format", "json"],
-                         capture_output=True, text=True, check=True)
-    assert response.json() == json.loads(cli.stdout)
+    assert main(["analyze", str(SEED / "table2_pb_runs_as_printed.csv"), "--response", "Fb_N",
+                 "--design", "plackett-burman", "--format", "json"]) == 0
+    assert response.json() == json.loads(capsys.readouterr().out)
     direct = analyze_table(table.drop(columns="run").astype(float), "Fb_N", list("ABCDEFGH"),
                            "plackett-burman")
     assert response.json()["anova"] == direct["anova"]
 
 
-def count_studies(base) -> int:
-    return httpx.get(f"{base}/api/v1/studies").json()["total"]
+def count_studies(client: httpx.Client) -> int:
+    return client.get("/api/v1/studies").json()["total"]
 
 
 @pytest.mark.parametrize(("body", "field"), [
@@ -91,22 +95,22 @@ def count_studies(base) -> int:
                                {"name": "A", "low": 0, "high": 2}]}, "factors"),
     ({"name": "x", "factors": [{"name": "A:B", "low": 0, "high": 1}]}, "factors.0.name"),
 ])
-def test_bad_studies_are_refused_with_the_field_and_nothing_is_written(server, body, field):
-    before = count_studies(server)
-    response = httpx.post(f"{server}/api/v1/studies", json=body)
+def test_bad_studies_are_refused_with_the_field_and_nothing_is_written(api, body, field):
+    before = count_studies(api)
+    response = api.post("/api/v1/studies", json=body)
     assert response.status_code == 422
     assert response.headers["content-type"] == "application/problem+json"
     assert field in [e["field"] for e in response.json()["errors"]]
-    assert count_studies(server) == before
+    assert count_studies(api) == before
 
 
-def test_non_finite_numbers_are_refused(server):
-    before = count_studies(server)
+def test_non_finite_numbers_are_refused(api):
+    before = count_studies(api)
     raw = '{"name": "nan", "factors": [{"name": "A", "low": NaN, "high": 1.0}]}'
-    response = httpx.post(f"{server}/api/v1/studies", content=raw,
-                          headers={"content-type": "application/json"})
+    response = api.post("/api/v1/studies", content=raw,
+                        headers={"content-type": "application/json"})
     assert response.status_code == 422
-    assert count_studies(server) == before
+    assert count_studies(api) == before
 
 
 @pytest.mark.parametrize(("body", "message"), [
@@ -115,25 +119,25 @@ def test_non_finite_numbers_are_refused(server):
     ({"kind": "box-behnken", "factors": ["A", "B"]}, "3 to 7"),
     ({"kind": "box-behnken", "factors": ["A", "B", "Z"]}, "not a factor of this study"),
 ])
-def test_bad_designs_are_refused_and_queue_nothing(server, body, message):
+def test_bad_designs_are_refused_and_queue_nothing(api, body, message):
     extra = [{"name": f"F{i}", "low": 1.0, "high": 2.0} for i in range(4)]
-    study_id = httpx.post(f"{server}/api/v1/studies", json={
+    study_id = api.post("/api/v1/studies", json={
         **STUDY, "name": f"d{time.time_ns()}", "factors": STUDY["factors"] + extra}).json()["id"]
-    response = httpx.post(f"{server}/api/v1/studies/{study_id}/designs", json=body)
+    response = api.post(f"/api/v1/studies/{study_id}/designs", json=body)
     assert response.status_code == 422, response.text
     assert message in response.text
-    assert httpx.get(f"{server}/api/v1/studies/{study_id}/designs").json()["items"] == []
-    assert httpx.get(f"{server}/api/v1/designs/999999").status_code == 404
+    assert api.get(f"/api/v1/studies/{study_id}/designs").json()["items"] == []
+    assert api.get("/api/v1/designs/999999").status_code == 404
 
 
-def test_results_for_missing_or_non_external_runs_are_refused(server):
-    assert httpx.post(f"{server}/api/v1/runs/999999/result",
-                      json={"responses": {"Fb_N": 1.0}}).status_code == 404
+def test_results_for_missing_or_non_external_runs_are_refused(api):
+    assert api.post("/api/v1/runs/999999/result",
+                    json={"responses": {"Fb_N": 1.0}}).status_code == 404
 
 
-def test_oversized_bodies_are_refused(server):
-    response = httpx.post(f"{server}/api/v1/studies", content=b"x" * (17 * 1024 * 1024),
-                          headers={"content-type": "application/json"})
+def test_oversized_bodies_are_refused(api):
+    response = api.post("/api/v1/studies", content=b"x" * (17 * 1024 * 1024),
+                        headers={"content-type": "application/json"})
     assert response.status_code == 413
 
 
@@ -148,24 +152,27 @@ def chunks(head: bytes, size: int, tail: bytes = b""):
 
 
 def test_chunked_bodies_without_content_length_are_counted_against_the_limit(server):
-    before = count_studies(server)
-    study = json.dumps({**STUDY, "name": "chunked"}).encode()
-    small = httpx.post(f"{server}/api/v1/studies", content=chunks(study, 1024),
-                       headers={"content-type": "application/json"})
-    assert "content-length" not in small.request.headers
-    assert small.status_code == 201, small.text
-    huge = {**STUDY, "name": "chunked-huge"}
-    head = json.dumps(huge).encode()[:-1] + b', "material": {"pad": "'
-    response = httpx.post(f"{server}/api/v1/studies",
-                          content=chunks(head, 17 * 1024 * 1024, b'"}}'),
-                          headers={"content-type": "application/json"}, timeout=60)
-    assert response.request.headers["transfer-encoding"] == "chunked"
-    assert response.status_code == 413, response.text
-    assert response.headers["content-type"] == "application/problem+json"
-    assert response.json()["title"] == "Content Too Large"
-    names = [s["name"] for s in httpx.get(f"{server}/api/v1/studies",
-                                          params={"limit": 500}).json()["items"]]
-    assert count_studies(server) == before + 1 and "chunked-huge" not in names
+    """On the real server: a TestClient hands the app a streamed body whole, in one
+    message, where uvicorn passes it on chunk by chunk."""
+    with as_client(server) as http:
+        before = count_studies(http)
+        study = json.dumps({**STUDY, "name": "chunked"}).encode()
+        small = http.post("/api/v1/studies", content=chunks(study, 1024),
+                          headers={"content-type": "application/json"})
+        assert "content-length" not in small.request.headers
+        assert small.status_code == 201, small.text
+        huge = {**STUDY, "name": "chunked-huge"}
+        head = json.dumps(huge).encode()[:-1] + b', "material": {"pad": "'
+        response = http.post("/api/v1/studies",
+                             content=chunks(head, 17 * 1024 * 1024, b'"}}'),
+                             headers={"content-type": "application/json"})
+        assert response.request.headers["transfer-encoding"] == "chunked"
+        assert response.status_code == 413, response.text
+        assert response.headers["content-type"] == "application/problem+json"
+        assert response.json()["title"] == "Content Too Large"
+        names = [s["name"] for s in http.get("/api/v1/studies",
+                                             params={"limit": 500}).json()["items"]]
+        assert count_studies(http) == before + 1 and "chunked-huge" not in names
 
 
 def test_chunked_results_upload_over_the_limit_stores_nothing(server):
@@ -184,19 +191,12 @@ def test_chunked_results_upload_over_the_limit_stores_nothing(server):
         {"queued": 8}
 
 
-def test_bearer_token_guards_everything_but_health(tmp_path):
-    process, base = start_server(tmp_path, env={"BONDCAL_API_TOKEN": "s3cret"})
-    try:
-        assert httpx.get(f"{base}/health").status_code == 200
-        assert httpx.get(f"{base}/api/v1/studies").status_code == 401
-        ok = httpx.get(f"{base}/api/v1/studies", headers={"authorization": "Bearer s3cret"})
-        assert ok.status_code == 200
-    finally:
-        process.terminate()
-        process.wait(timeout=30)
-    banner = next(tmp_path.glob("server-*.log")).read_text().splitlines()[0]
-    assert banner.startswith(f"bondcal serving on {base} (bearer-token auth on; database "
-                             "sqlite:///")
+def test_bearer_token_guards_everything_but_health(guarded):
+    """In process; a guarded server's first log line saying so is in test_pages."""
+    assert guarded.get("/health").status_code == 200
+    assert guarded.get("/api/v1/studies").status_code == 401
+    ok = guarded.get("/api/v1/studies", headers={"authorization": f"Bearer {TOKEN}"})
+    assert ok.status_code == 200
 
 
 @pytest.mark.slow
@@ -327,28 +327,28 @@ def test_design_progress_streams_as_server_sent_events(server):
     assert {r["actual"]["H"] for r in runs} == {1e6}
 
 
-def test_external_results_upload_as_csv_all_or_nothing(server):
-    study_id = httpx.post(f"{server}/api/v1/studies", json={
+def test_external_results_upload_as_csv_all_or_nothing(api):
+    study_id = api.post("/api/v1/studies", json={
         **STUDY, "name": "csv", "simulator": "external"}).json()["id"]
-    design = httpx.post(f"{server}/api/v1/studies/{study_id}/designs",
-                        json={"kind": "box-behnken", "factors": ["A", "B", "C"],
+    design = api.post(f"/api/v1/studies/{study_id}/designs",
+                      json={"kind": "box-behnken", "factors": ["A", "B", "C"],
                               "external": True}).json()
-    sheet = httpx.get(f"{server}/api/v1/designs/{design['id']}/runs",
-                      params={"format": "csv"}).text.splitlines()
+    sheet = api.get(f"/api/v1/designs/{design['id']}/runs",
+                    params={"format": "csv"}).text.splitlines()
     ids = [line.split(",")[0] for line in sheet[1:]]
     bad = "run_id,Fb_N\n" + "\n".join(f"{i},{600 + k}" for k, i in enumerate(ids[:-1]))
     bad += f"\n{ids[-1]},abc\n"
-    upload = f"{server}/api/v1/designs/{design['id']}/results"
-    undeclared = httpx.post(upload, content=bad)
+    upload = f"/api/v1/designs/{design['id']}/results"
+    undeclared = api.post(upload, content=bad)
     assert undeclared.status_code == 422 and "declare it as a response" in undeclared.text
     declared = {"responses": "Fb_N"}
-    refused = httpx.post(upload, content=bad, params=declared)
+    refused = api.post(upload, content=bad, params=declared)
     assert refused.status_code == 422 and "'abc' is not a number" in refused.text
-    assert httpx.get(f"{server}/api/v1/designs/{design['id']}").json()["counts"] == \
+    assert api.get(f"/api/v1/designs/{design['id']}").json()["counts"] == \
         {"queued": 15}
     good = "run_id,Fb_N\n" + "\n".join(f"{i},{600 + k}" for k, i in enumerate(ids))
-    accepted = httpx.post(upload, content=good, params=declared)
+    accepted = api.post(upload, content=good, params=declared)
     assert accepted.status_code == 200, accepted.text
     assert accepted.json()["counts"] == {"succeeded": 15}
-    again = httpx.post(upload, content=good, params=declared)
+    again = api.post(upload, content=good, params=declared)
     assert again.status_code == 200 and again.json()["upload"]["unchanged"] == 15

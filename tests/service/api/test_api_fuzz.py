@@ -1,11 +1,11 @@
 """Property-based requests over the OpenAPI spec (schemathesis): no 5xx response, and
 every 4xx a problem body.
 
-Every operation of the live server's spec gets ``MAX_EXAMPLES`` generated requests that
+Every operation of the app's spec gets ``MAX_EXAMPLES`` generated requests that
 fit the spec and ``MAX_NEGATIVE`` that break it (schemathesis' negative mode: wrong types,
 missing fields, out-of-range values, as ``test_hostile.py`` sends by hand), derandomised
-so that every run sends the same requests.  The event stream is
-left out: it stays open by design until its design finishes; it has a test of
+so that every run sends the same requests, to the app in process (ASGI).  The event stream
+is left out: it stays open by design until its design finishes; it has a test of
 its own.
 """
 
@@ -14,14 +14,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 from schemathesis.generation import GenerationMode
 
-from tests.service.server import start_server
+from tests.service.inprocess import app_client
 
 MAX_EXAMPLES = 30
 MAX_NEGATIVE = 15
 PROBLEM = "application/problem+json"
 
 
-def fuzz(operation, base: str, failures: list, mode: GenerationMode, examples: int) -> None:
+def fuzz(operation, failures: list, mode: GenerationMode, examples: int) -> None:
     """Send generated requests to one operation; keep every 5xx and every 4xx that is not
     a problem body."""
 
@@ -29,7 +29,7 @@ def fuzz(operation, base: str, failures: list, mode: GenerationMode, examples: i
     @settings(max_examples=examples, deadline=None, database=None, derandomize=True,
               suppress_health_check=list(HealthCheck))
     def call(case):
-        response = case.call(base_url=base, timeout=30)
+        response = case.call(timeout=30)
         kind = response.headers.get("content-type") or ""
         kind = kind if isinstance(kind, str) else ",".join(kind)  # schemathesis: a list
         plain_4xx = 400 <= response.status_code < 500 and not kind.startswith(PROBLEM)
@@ -44,18 +44,14 @@ def fuzz(operation, base: str, failures: list, mode: GenerationMode, examples: i
         assert mode is GenerationMode.NEGATIVE, operation.label
 
 
-def test_no_generated_request_makes_the_server_fail(tmp_path):
-    process, base = start_server(tmp_path)
+def test_no_generated_request_makes_the_service_fail(tmp_path):
     failures = []
-    try:
-        schema = schemathesis.openapi.from_url(f"{base}/openapi.json")
+    with app_client(tmp_path) as client:
+        schema = schemathesis.openapi.from_asgi("/openapi.json", client.app)
         operations = [result.ok() for result in schema.get_all_operations()
                       if not result.ok().path.endswith("/events")]
         assert len(operations) >= 15
         for operation in operations:
-            fuzz(operation, base, failures, GenerationMode.POSITIVE, MAX_EXAMPLES)
-            fuzz(operation, base, failures, GenerationMode.NEGATIVE, MAX_NEGATIVE)
-    finally:
-        process.terminate()
-        process.wait(timeout=30)
+            fuzz(operation, failures, GenerationMode.POSITIVE, MAX_EXAMPLES)
+            fuzz(operation, failures, GenerationMode.NEGATIVE, MAX_NEGATIVE)
     assert failures == []

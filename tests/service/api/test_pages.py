@@ -1,7 +1,7 @@
-"""The web app (service/api/pages.py) on a real uvicorn server guarded by a token, with the
-stand-in simulator: the login and its session cookie, the pages' content, the upload
-preview that stores nothing until asked; and a user's journey in headless Chromium with
-no console error and no request leaving the host."""
+"""The web app (service/api/pages.py) guarded by a token, with the stand-in simulator: in
+process, the login and its session cookie, the pages' content, the upload preview that
+stores nothing until asked; on a real uvicorn server, a user's journey in headless Chromium
+with no console error and no request leaving the host."""
 
 import io
 import re
@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from service.api.session import COOKIE
+from tests.service.api.contract import API, AUTH, TOKEN, fresh_client, post_standin_results
 from tests.service.browser import (
     chromium,
     console_errors,
@@ -23,37 +24,47 @@ from tests.service.browser import (
     wait_for_figures,
 )
 from tests.service.fitted import polynomial
+from tests.service.inprocess import as_client
 from tests.service.server import STUDY, start_server, wait_done
-
-TOKEN = "s3cret"
-AUTH = {"Authorization": f"Bearer {TOKEN}"}
-API = "/api/v1"
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    process, base = start_server(tmp_path_factory.mktemp("pages"),
-                                 env={"BONDCAL_API_TOKEN": TOKEN,
-                                      "BONDCAL_STANDIN_DELAY_S": "0.3"})
+def folder(tmp_path_factory):
+    """The real server's database and log."""
+    return tmp_path_factory.mktemp("pages")
+
+
+@pytest.fixture(scope="module")
+def server(folder):
+    """A real server for the browser."""
+    process, base = start_server(folder, env={"BONDCAL_API_TOKEN": TOKEN,
+                                              "BONDCAL_STANDIN_DELAY_S": "0.3"})
     yield base
     process.terminate()
     process.wait(timeout=30)
 
 
-def create(base: str, path: str, body: dict) -> dict:
-    reply = httpx.post(f"{base}{API}{path}", json=body, headers=AUTH, timeout=30)
+@pytest.fixture(scope="module")
+def http(server):
+    """A client of the real server."""
+    with as_client(server) as client:
+        yield client
+
+
+def create(client: httpx.Client, path: str, body: dict) -> dict:
+    reply = client.post(f"{API}{path}", json=body, headers=AUTH)
     assert reply.status_code == 201, reply.text
     return reply.json()
 
 
 @pytest.fixture(scope="module")
-def external(server):
+def external(guarded):
     """An external study with a Box–Behnken design of three factors, nothing uploaded."""
-    study = create(server, "/studies", {**STUDY, "name": "external stem",
-                                        "simulator": "external",
-                                        "specimen": {"diameter_m": 0.008, "length_m": 0.048},
-                                        "measured": {"Fb_N": 628.0}})
-    design = create(server, f"/studies/{study['id']}/designs",
+    study = create(guarded, "/studies", {**STUDY, "name": "external stem",
+                                         "simulator": "external",
+                                         "specimen": {"diameter_m": 0.008, "length_m": 0.048},
+                                         "measured": {"Fb_N": 628.0}})
+    design = create(guarded, f"/studies/{study['id']}/designs",
                     {"kind": "box-behnken", "factors": ["A", "B", "C"]})
     return study, design
 
@@ -63,10 +74,10 @@ def plane_n(a, b, c):
     return 600 + 50 * a - 20 * b + 5 * c
 
 
-def filled_sheet(base: str, design_id: int, rows: slice = slice(None)) -> bytes:
+def filled_sheet(client: httpx.Client, design_id: int, rows: slice = slice(None)) -> bytes:
     """The design's CSV run sheet, downloaded, with Fb_N filled in on ``rows``."""
-    return fill_sheet(httpx.get(f"{base}{API}/designs/{design_id}/runs",
-                                params={"format": "csv"}, headers=AUTH).content, rows)
+    return fill_sheet(client.get(f"{API}/designs/{design_id}/runs",
+                                 params={"format": "csv"}, headers=AUTH).content, rows)
 
 
 def fill_sheet(csv: bytes, rows: slice = slice(None), noise_n: float = 0.0) -> bytes:
@@ -80,29 +91,32 @@ def fill_sheet(csv: bytes, rows: slice = slice(None), noise_n: float = 0.0) -> b
     return sheet.to_csv(index=False).encode()
 
 
-def logged_in(base: str) -> httpx.Client:
-    reply = httpx.post(f"{base}/login", data={"token": TOKEN, "next": "/"})
-    assert reply.status_code == 303
-    return httpx.Client(base_url=base, cookies=reply.cookies, timeout=30)
+def logged_in(client: httpx.Client) -> httpx.Client:
+    """A client of its own on ``client``'s app, holding the session cookie."""
+    session = fresh_client(client)
+    reply = session.post("/login", data={"token": TOKEN, "next": "/"})
+    assert reply.status_code == 303 and COOKIE in session.cookies
+    return session
 
 
-def test_a_page_without_the_session_goes_to_the_login_form_and_back(server, external):
+def test_a_page_without_the_session_goes_to_the_login_form_and_back(guarded, external):
     study, _ = external
-    reply = httpx.get(f"{server}/studies/{study['id']}?tab=1")
+    reply = guarded.get(f"/studies/{study['id']}?tab=1")
     assert reply.status_code == 303
     assert reply.headers["location"] == f"/login?next=/studies/{study['id']}%3Ftab%3D1"
-    form = httpx.get(f"{server}{reply.headers['location']}")
+    form = guarded.get(reply.headers["location"])
     assert form.status_code == 200
     assert f'name="next" value="/studies/{study["id"]}?tab=1"' in form.text
-    login = httpx.post(f"{server}/login", data={"token": TOKEN, "next": f"/studies/{study['id']}"})
+    login = fresh_client(guarded).post("/login", data={"token": TOKEN,
+                                                       "next": f"/studies/{study['id']}"})
     assert login.status_code == 303 and login.headers["location"] == f"/studies/{study['id']}"
     cookie = login.headers["set-cookie"]
     assert "HttpOnly" in cookie and "samesite=strict" in cookie.lower()
     assert TOKEN not in cookie
 
 
-def test_a_wrong_token_is_named_next_to_the_field_and_sets_no_cookie(server):
-    reply = httpx.post(f"{server}/login", data={"token": "s3creT", "next": "/"})
+def test_a_wrong_token_is_named_next_to_the_field_and_sets_no_cookie(guarded):
+    reply = fresh_client(guarded).post("/login", data={"token": "s3creT", "next": "/"})
     assert reply.status_code == 401
     assert "set-cookie" not in reply.headers
     assert re.search(r'id="token"[^>]*aria-describedby="token-error"', reply.text)
@@ -110,29 +124,29 @@ def test_a_wrong_token_is_named_next_to_the_field_and_sets_no_cookie(server):
 
 
 @pytest.mark.parametrize("target", ["https://evil.invalid/", "//evil.invalid/x", "/\\evil"])
-def test_the_login_goes_on_only_to_a_path_of_this_site(server, target):
-    reply = httpx.post(f"{server}/login", data={"token": TOKEN, "next": target})
+def test_the_login_goes_on_only_to_a_path_of_this_site(guarded, target):
+    reply = fresh_client(guarded).post("/login", data={"token": TOKEN, "next": target})
     assert reply.status_code == 303 and reply.headers["location"] == "/"
 
 
-def test_a_form_posted_from_another_site_is_refused(server):
-    reply = httpx.post(f"{server}/login", data={"token": TOKEN, "next": "/"},
-                       headers={"Origin": "https://evil.invalid"})
+def test_a_form_posted_from_another_site_is_refused(guarded):
+    reply = fresh_client(guarded).post("/login", data={"token": TOKEN, "next": "/"},
+                                       headers={"Origin": "https://evil.invalid"})
     assert reply.status_code == 403 and "evil.invalid" in reply.json()["detail"]
     assert "set-cookie" not in reply.headers
 
 
-def test_the_session_cookie_opens_the_api_and_a_forged_one_does_not(server):
-    client = logged_in(server)
+def test_the_session_cookie_opens_the_api_and_a_forged_one_does_not(guarded):
+    client = logged_in(guarded)
     assert client.get(f"{API}/studies").status_code == 200
-    forged = httpx.get(f"{server}{API}/studies", cookies={COOKIE: "0" * 64})
+    forged = fresh_client(guarded, cookies={COOKIE: "0" * 64}).get(f"{API}/studies")
     assert forged.status_code == 401
     assert client.post("/logout").headers["location"] == "/login"
 
 
-def test_the_study_page_shows_its_factors_units_and_settings_not_a_dict(server, external):
+def test_the_study_page_shows_its_factors_units_and_settings_not_a_dict(guarded, external):
     study, design = external
-    page = logged_in(server).get(f"/studies/{study['id']}").text
+    page = logged_in(guarded).get(f"/studies/{study['id']}").text
     for factor in STUDY["factors"]:
         assert f"<td>{factor['name']}</td><td>{factor['unit']}</td>" in page
     assert "<dt>diameter_m</dt><dd>0.008</dd>" in page
@@ -141,37 +155,37 @@ def test_the_study_page_shows_its_factors_units_and_settings_not_a_dict(server, 
     assert f'href="/designs/{design["id"]}"' in page
 
 
-def test_the_upload_preview_stores_nothing_until_asked(server, external):
+def test_the_upload_preview_stores_nothing_until_asked(guarded, external):
     _, design = external
-    client = logged_in(server)
-    sheet = filled_sheet(server, design["id"], slice(0, 5))
+    client = logged_in(guarded)
+    sheet = filled_sheet(guarded, design["id"], slice(0, 5))
     preview = client.post(f"/designs/{design['id']}/upload",
                           files={"sheet": ("filled.csv", sheet, "text/csv")})
     assert preview.status_code == 200, preview.text
     assert "5 new results to store, 0 the same as stored, 10 runs left empty" in preview.text
-    assert httpx.get(f"{server}{API}/designs/{design['id']}", headers=AUTH
-                     ).json()["counts"] == {"queued": 15}
+    assert guarded.get(f"{API}/designs/{design['id']}", headers=AUTH
+                       ).json()["counts"] == {"queued": 15}
     encoded = re.search(r'name="sheet_b64" value="([^"]+)"', preview.text).group(1)
     stored = client.post(f"/designs/{design['id']}/upload/store", data={"sheet_b64": encoded})
     assert stored.status_code == 303
     assert stored.headers["location"] == f"/designs/{design['id']}?stored=5"
-    assert httpx.get(f"{server}{API}/designs/{design['id']}", headers=AUTH
-                     ).json()["counts"] == {"queued": 10, "succeeded": 5}
+    assert guarded.get(f"{API}/designs/{design['id']}", headers=AUTH
+                       ).json()["counts"] == {"queued": 10, "succeeded": 5}
     again = client.post(f"/designs/{design['id']}/upload",
                         files={"sheet": ("filled.csv", sheet, "text/csv")})
     assert "0 new results to store, 5 the same as stored" in again.text
     assert 'id="store"' not in again.text
 
 
-def test_a_bad_sheet_is_previewed_with_its_problems_and_no_store_button(server, external):
+def test_a_bad_sheet_is_previewed_with_its_problems_and_no_store_button(guarded, external):
     _, design = external
-    text = filled_sheet(server, design["id"]).decode()
+    text = filled_sheet(guarded, design["id"]).decode()
     header, first, *rest = text.splitlines()
     cells = first.split(",")
     cells[-1] = "lots"
     bad = "\n".join([header, ",".join(cells), *rest]).encode()
-    reply = logged_in(server).post(f"/designs/{design['id']}/upload",
-                                   files={"sheet": ("bad.csv", bad, "text/csv")})
+    reply = logged_in(guarded).post(f"/designs/{design['id']}/upload",
+                                    files={"sheet": ("bad.csv", bad, "text/csv")})
     assert reply.status_code == 422
     assert re.search(r"column Fb_N: .*lots", reply.text), reply.text
     assert 'id="store"' not in reply.text
@@ -186,13 +200,13 @@ def study_form(name: str, **extra) -> dict:
     return form | extra
 
 
-def study_count(base: str) -> int:
-    return httpx.get(f"{base}{API}/studies", headers=AUTH).json()["total"]
+def study_count(client: httpx.Client) -> int:
+    return client.get(f"{API}/studies", headers=AUTH).json()["total"]
 
 
-def test_a_new_study_form_names_each_bad_field_and_stores_nothing(server):
-    client = logged_in(server)
-    before = study_count(server)
+def test_a_new_study_form_names_each_bad_field_and_stores_nothing(guarded):
+    client = logged_in(guarded)
+    before = study_count(guarded)
     reply = client.post("/studies/new", data=study_form(
         "form stem", **{"factor-1-low": "1e11", "factor-1-high": "1e10",
                         "factor-2-low": "lots", "specimen": '{"diameter_m": 0.008'}))
@@ -202,15 +216,15 @@ def test_a_new_study_form_names_each_bad_field_and_stores_nothing(server):
     assert 'id="factor-2-error">low: &#39;lots&#39; is not a number' in reply.text
     assert re.search(r'id="specimen-error">not JSON: .*line 1', reply.text)
     assert 'value="1e10"' in reply.text  # what was typed is kept
-    assert study_count(server) == before
+    assert study_count(guarded) == before
 
 
-def test_a_new_study_and_its_design_from_the_forms(server):
-    client = logged_in(server)
+def test_a_new_study_and_its_design_from_the_forms(guarded):
+    client = logged_in(guarded)
     created = client.post("/studies/new", data=study_form("form stem 2"))
     assert created.status_code == 303, created.text
     study_id = int(created.headers["location"].rsplit("/", 1)[1])
-    study = httpx.get(f"{server}{API}/studies/{study_id}", headers=AUTH).json()
+    study = guarded.get(f"{API}/studies/{study_id}", headers=AUTH).json()
     assert [f["name"] for f in study["factors"]] == ["A", "B", "C", "H"]
     assert study["factors"][3]["scale"] == "log10" and study["measured"] == {"Fb_N": 628}
     again = client.post("/studies/new", data=study_form("form stem 2"))
@@ -220,7 +234,7 @@ def test_a_new_study_and_its_design_from_the_forms(server):
                                "center_points": "2", "seed": "4"})
     assert design.status_code == 303
     design_id = int(design.headers["location"].rsplit("/", 1)[1])
-    stored = httpx.get(f"{server}{API}/designs/{design_id}", headers=AUTH).json()
+    stored = guarded.get(f"{API}/designs/{design_id}", headers=AUTH).json()
     assert stored["kind"] == "box-behnken" and stored["factors"] == ["A", "B", "C"]
     assert stored["runs"] == 14 and stored["external"] is True
 
@@ -235,38 +249,38 @@ def test_a_new_study_and_its_design_from_the_forms(server):
     ({"kind": "box-behnken", "factors": ["A", "B", "C"], "seed": "1.5"}, "seed",
      "not a whole number"),
 ])
-def test_a_new_design_form_names_the_bad_field_and_stores_nothing(server, external, form,
+def test_a_new_design_form_names_the_bad_field_and_stores_nothing(guarded, external, form,
                                                                   field, message):
     study, _ = external
-    client = logged_in(server)
-    before = len(httpx.get(f"{server}{API}/studies/{study['id']}/designs",
-                           headers=AUTH).json()["items"])
+    client = logged_in(guarded)
+    before = len(guarded.get(f"{API}/studies/{study['id']}/designs",
+                             headers=AUTH).json()["items"])
     reply = client.post(f"/studies/{study['id']}/designs", data=form)
     assert reply.status_code == 422
     error = re.search(rf'id="{field}-error">([^<]*)', reply.text)
     assert error and message in error.group(1), reply.text[-3000:]
-    after = httpx.get(f"{server}{API}/studies/{study['id']}/designs", headers=AUTH).json()
+    after = guarded.get(f"{API}/studies/{study['id']}/designs", headers=AUTH).json()
     assert len(after["items"]) == before
 
 
-def test_a_paths_best_step_is_numbered_as_its_table(server):
+def test_a_paths_best_step_is_numbered_as_its_table(guarded):
     """A steepest-ascent path on the stand-in surface (B alone, so the force rises along
-    it): the best step the page names is the table's row, numbered from 1, after which
-    the relative error to the target first grows."""
-    study = create(server, "/studies", {**STUDY, "name": "path stem"})
-    design = create(server, f"/studies/{study['id']}/designs",
+    it; its results posted): the best step the page names is the table's row, numbered
+    from 1, after which the relative error to the target first grows."""
+    study = create(guarded, "/studies", {**STUDY, "name": "path stem",
+                                         "simulator": "external"})
+    design = create(guarded, f"/studies/{study['id']}/designs",
                     {"kind": "steepest-ascent", "factors": ["B"], "effects": {"B": -1.0},
                      "n_steps": 5})
-    wait_done(server, design["id"], headers=AUTH)
-    runs = sorted(httpx.get(f"{server}{API}/designs/{design['id']}/runs",
-                            headers=AUTH).json()["items"], key=lambda r: r["std_order"])
+    post_standin_results(guarded, design["id"], headers=AUTH)
+    runs = sorted(guarded.get(f"{API}/designs/{design['id']}/runs",
+                              headers=AUTH).json()["items"], key=lambda r: r["std_order"])
     error = [abs(r["responses"]["Fb_N"] - 505.0) for r in runs]
     expected = next((i for i in range(1, len(error)) if error[i] > error[i - 1]), len(error))
     assert 1 < expected < len(error)  # the premise: the error turns upward inside the path
-    client = logged_in(server)
-    page = client.post(f"/designs/{design['id']}/analyse",
-                       data={"response": "Fb_N", "model": "", "target": "505"},
-                       follow_redirects=True)
+    page = logged_in(guarded).post(f"/designs/{design['id']}/analyse",
+                                   data={"response": "Fb_N", "model": "", "target": "505"},
+                                   follow_redirects=True)
     assert page.status_code == 200, page.text
     assert f'id="best-step">Best step: {expected} (steps numbered from 1)' in page.text
     rows = re.findall(r"<tr><td class=\"num\">(\d+)</td>", page.text.split('id="steps"')[1])
@@ -275,23 +289,30 @@ def test_a_paths_best_step_is_numbered_as_its_table(server):
 
 @pytest.mark.parametrize("path", ["/designs/999999", f"{API}/designs/999999/report",
                                   f"{API}/analyses/999999/report"])
-def test_an_unknown_id_is_a_404(server, path):
-    reply = logged_in(server).get(path)
+def test_an_unknown_id_is_a_404(guarded, path):
+    reply = logged_in(guarded).get(path)
     assert reply.status_code == 404 and " 999999 does not exist" in reply.text
 
 
-def test_the_report_of_a_design_without_analyses_says_so_and_needs_the_session(server,
+def test_the_report_of_a_design_without_analyses_says_so_and_needs_the_session(guarded,
                                                                               external):
     _, design = external
     path = f"{API}/designs/{design['id']}/report"
-    assert httpx.get(f"{server}{path}").status_code == 401
-    reply = logged_in(server).get(path)
+    assert guarded.get(path).status_code == 401
+    reply = logged_in(guarded).get(path)
     assert reply.status_code == 200
     assert "No analysis of this design is stored yet." in reply.text
     assert "<script" not in reply.text  # no figure, so no plotly.js
 
 
-def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server, tmp_path):
+def test_the_guarded_servers_first_log_line_says_so(server, folder):
+    banner = next(folder.glob("server-*.log")).read_text().splitlines()[0]
+    assert banner.startswith(f"bondcal serving on {server} (bearer-token auth on; database "
+                             "sqlite:///")
+
+
+def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server, http,
+                                                                          tmp_path):
     """Log in; create a study and an external Box–Behnken design through the forms;
     download its run sheet, fill it in, upload it through the file field, preview and
     store it; analyse it, with the figures checked by their data, and optimise to the
@@ -301,7 +322,7 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import Select, WebDriverWait
 
-    simulated = create(server, "/studies", {**STUDY, "name": "simulated stem"})
+    simulated = create(http, "/studies", {**STUDY, "name": "simulated stem"})
     downloads = tmp_path / "downloads"
     problems = {}
 
@@ -380,7 +401,7 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
         overflowing = overflowing_tables(driver)
         check(driver, "design-report")
 
-        running = create(server, f"/studies/{simulated['id']}/designs",
+        running = create(http, f"/studies/{simulated['id']}/designs",
                          {"kind": "box-behnken", "factors": ["A", "B", "C", "H"]})
         driver.get(f"{server}/designs/{running['id']}")
         first = driver.find_element(By.ID, "status").get_attribute("data-finished")
@@ -405,7 +426,7 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
             f"figure-a{optimisation_id}-overlay"} <= set(report_figures)
     # the target line lies where the fitted model (C at its centre) predicts 628 N, and
     # near where the plane behind the noisy sheet gives it
-    model = httpx.get(f"{server}{API}/analyses/{analysis_id}", headers=AUTH).json()
+    model = http.get(f"{API}/analyses/{analysis_id}", headers=AUTH).json()
     line = next(t for t in contour["data"] if t.get("name") == "target 628")
     points = [(x, y) for x, y in zip(line["x"], line["y"], strict=True) if x is not None]
     assert len(points) > 10
@@ -426,7 +447,7 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
     assert y[np.argmax(d)] == pytest.approx(628, abs=(y[1] - y[0]))
     assert d.max() == pytest.approx(1.0, abs=0.02) and d.min() == 0.0
     # the overlay shades exactly where the model, C at solution 1, lies inside the limits
-    optimum = httpx.get(f"{server}{API}/analyses/{optimisation_id}", headers=AUTH).json()
+    optimum = http.get(f"{API}/analyses/{optimisation_id}", headers=AUTH).json()
     (goal,) = optimum["goals"]
     shaded = overlay["data"][0]
     a, b = np.meshgrid(coded(STUDY["factors"][0], shaded["x"]),

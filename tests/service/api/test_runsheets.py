@@ -1,39 +1,29 @@
-"""The run sheet's round trip through a real server: download it (CSV or .xlsx), fill in
+"""The run sheet's round trip through the API in process: download it (CSV or .xlsx), fill in
 the responses as a spreadsheet user would, and upload the same file as it is."""
 
 import csv
 import io
 
-import httpx
 import openpyxl
 import pytest
 
-from tests.service.server import STUDY, start_server
-
-API = "/api/v1"
-
-
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    process, base = start_server(tmp_path_factory.mktemp("runsheets"))
-    yield base
-    process.terminate()
-    process.wait(timeout=30)
+from tests.service.api.contract import API
+from tests.service.server import STUDY
 
 
-def external_design(server, request, **fields) -> dict:
-    study = httpx.post(f"{server}{API}/studies",
-                       json={**STUDY, "name": request.node.name, "simulator": "external",
+def external_design(api, request, **fields) -> dict:
+    study = api.post(f"{API}/studies",
+                     json={**STUDY, "name": request.node.name, "simulator": "external",
                              "measured": {"Fb_N": 600.0}}).json()
     body = {"kind": "box-behnken", "factors": ["A", "B", "C"], **fields}
-    created = httpx.post(f"{server}{API}/studies/{study['id']}/designs", json=body)
+    created = api.post(f"{API}/studies/{study['id']}/designs", json=body)
     assert created.status_code == 201, created.text
     return created.json()
 
 
-def sheet(server, design, fmt="csv", **params):
-    response = httpx.get(f"{server}{API}/designs/{design['id']}/runs",
-                         params={"format": fmt, **params})
+def sheet(api, design, fmt="csv", **params):
+    response = api.get(f"{API}/designs/{design['id']}/runs",
+                       params={"format": fmt, **params})
     assert response.status_code == 200, response.text
     return response
 
@@ -52,44 +42,44 @@ def fill_csv(text: str, value_of, delimiter=",", decimal=".") -> str:
     return out.getvalue()
 
 
-def stored(server, design) -> dict[int, float]:
-    runs = httpx.get(f"{server}{API}/designs/{design['id']}/runs").json()["items"]
+def stored(api, design) -> dict[int, float]:
+    runs = api.get(f"{API}/designs/{design['id']}/runs").json()["items"]
     return {r["id"]: (r["responses"] or {}).get("Fb_N") for r in runs}
 
 
-def test_the_sheet_has_ids_state_actual_with_units_coded_and_empty_responses(server, request):
-    design = external_design(server, request)
-    header, *rows = list(csv.reader(io.StringIO(sheet(server, design).text)))
+def test_the_sheet_has_ids_state_actual_with_units_coded_and_empty_responses(api, request):
+    design = external_design(api, request)
+    header, *rows = list(csv.reader(io.StringIO(sheet(api, design).text)))
     assert header == ["run_id", "run_order", "std_order", "seed", "state", "A [N/m^3]",
                       "B [N/m^3]", "C [Pa]", "H [Pa]", "A (coded)", "B (coded)", "C (coded)",
                       "Fb_N"]
     assert len(rows) == 15 and all(r[4] == "queued" and r[-1] == "" for r in rows)
     runs = {r["id"]: r for r in
-            httpx.get(f"{server}{API}/designs/{design['id']}/runs").json()["items"]}
+            api.get(f"{API}/designs/{design['id']}/runs").json()["items"]}
     first = rows[0]
     assert float(first[5]) == runs[int(first[0])]["actual"]["A"]
     assert float(first[9]) == runs[int(first[0])]["coded"]["A"]
 
 
 @pytest.mark.parametrize("delimiter, decimal", [(",", "."), (";", ","), ("\t", ".")])
-def test_the_filled_csv_uploads_as_it_is(server, request, delimiter, decimal):
-    design = external_design(server, request)
-    body = fill_csv(sheet(server, design).text, lambda run_id: 600.5 + run_id,
+def test_the_filled_csv_uploads_as_it_is(api, request, delimiter, decimal):
+    design = external_design(api, request)
+    body = fill_csv(sheet(api, design).text, lambda run_id: 600.5 + run_id,
                     delimiter, decimal)
-    uploaded = httpx.post(f"{server}{API}/designs/{design['id']}/results", content=body,
-                          headers={"Content-Type": "text/csv"})
+    uploaded = api.post(f"{API}/designs/{design['id']}/results", content=body,
+                        headers={"Content-Type": "text/csv"})
     assert uploaded.status_code == 200, uploaded.text
     assert uploaded.json()["counts"] == {"succeeded": 15}
     assert uploaded.json()["upload"] == {"stored": 15, "unchanged": 0, "empty": 0}
-    assert all(value == 600.5 + run_id for run_id, value in stored(server, design).items())
+    assert all(value == 600.5 + run_id for run_id, value in stored(api, design).items())
     # the same file again changes nothing
-    again = httpx.post(f"{server}{API}/designs/{design['id']}/results", content=body)
+    again = api.post(f"{API}/designs/{design['id']}/results", content=body)
     assert again.status_code == 200 and again.json()["upload"]["unchanged"] == 15
 
 
-def test_the_filled_xlsx_uploads_as_multipart_and_empty_rows_wait(server, request):
-    design = external_design(server, request)
-    downloaded = sheet(server, design, "xlsx")
+def test_the_filled_xlsx_uploads_as_multipart_and_empty_rows_wait(api, request):
+    design = external_design(api, request)
+    downloaded = sheet(api, design, "xlsx")
     assert downloaded.headers["content-disposition"] == \
         f'attachment; filename="design-{design["id"]}-runs.xlsx"'
     book = openpyxl.load_workbook(io.BytesIO(downloaded.content))
@@ -100,19 +90,19 @@ def test_the_filled_xlsx_uploads_as_multipart_and_empty_rows_wait(server, reques
         row[column].value = 700.0 + row[0].value
     out = io.BytesIO()
     book.save(out)
-    uploaded = httpx.post(f"{server}{API}/designs/{design['id']}/results",
-                          files={"file": ("sheet.xlsx", out.getvalue())})
+    uploaded = api.post(f"{API}/designs/{design['id']}/results",
+                        files={"file": ("sheet.xlsx", out.getvalue())})
     assert uploaded.status_code == 200, uploaded.text
     assert uploaded.json()["upload"] == {"stored": 5, "unchanged": 0, "empty": 10}
-    values = stored(server, design)
+    values = stored(api, design)
     assert {i for i, v in values.items() if v is not None} == set(filled)
     assert all(values[i] == 700.0 + i for i in filled)
 
 
 def test_a_sheet_with_a_changed_factor_an_unknown_column_or_a_stranger_is_refused(
-        server, request):
-    design = external_design(server, request)
-    text = fill_csv(sheet(server, design).text, lambda run_id: 650.0)
+        api, request):
+    design = external_design(api, request)
+    text = fill_csv(sheet(api, design).text, lambda run_id: 650.0)
     rows = list(csv.reader(io.StringIO(text)))
     rows[3][5] = "1e11"  # A [N/m^3] of the third run
     rows[2][3] = str(int(rows[2][3]) + 1)  # the seed of the second
@@ -120,98 +110,98 @@ def test_a_sheet_with_a_changed_factor_an_unknown_column_or_a_stranger_is_refuse
     for row in rows[1:]:
         row.append("ok")
     bad = "\n".join(",".join(r) for r in rows)
-    refused = httpx.post(f"{server}{API}/designs/{design['id']}/results", content=bad)
+    refused = api.post(f"{API}/designs/{design['id']}/results", content=bad)
     assert refused.status_code == 422, refused.text
     problems = {(e["run"], e["field"]): e["message"] for e in refused.json()["errors"]}
     assert "differs from the run's" in problems[(3, "A [N/m^3]")]
     assert "differs from the run's" in problems[(2, "seed")]
     assert "declare it as a response" in problems[(None, "notes")]
-    assert set(stored(server, design).values()) == {None}
-    declared = httpx.post(f"{server}{API}/designs/{design['id']}/results", content=bad,
-                          params={"responses": "notes"})
+    assert set(stored(api, design).values()) == {None}
+    declared = api.post(f"{API}/designs/{design['id']}/results", content=bad,
+                        params={"responses": "notes"})
     assert declared.status_code == 422 and "'ok' is not a number" in declared.text
     stranger = "run_id,Fb_N\n999999,1.0\n"
-    refused = httpx.post(f"{server}{API}/designs/{design['id']}/results", content=stranger)
+    refused = api.post(f"{API}/designs/{design['id']}/results", content=stranger)
     assert refused.status_code == 422 and "is not a run of design" in refused.text
 
 
-def test_a_changed_result_in_a_reupload_is_409_and_nothing_is_stored(server, request):
-    design = external_design(server, request)
-    text = sheet(server, design).text
-    first = httpx.post(f"{server}{API}/designs/{design['id']}/results",
-                       content=fill_csv(text, lambda run_id: 610.0))
+def test_a_changed_result_in_a_reupload_is_409_and_nothing_is_stored(api, request):
+    design = external_design(api, request)
+    text = sheet(api, design).text
+    first = api.post(f"{API}/designs/{design['id']}/results",
+                     content=fill_csv(text, lambda run_id: 610.0))
     assert first.status_code == 200, first.text
     changed = fill_csv(text, lambda run_id: 611.0)
-    refused = httpx.post(f"{server}{API}/designs/{design['id']}/results", content=changed)
+    refused = api.post(f"{API}/designs/{design['id']}/results", content=changed)
     assert refused.status_code == 409 and "already hold other results" in refused.text
-    assert set(stored(server, design).values()) == {610.0}
+    assert set(stored(api, design).values()) == {610.0}
 
 
-def test_the_design_declares_its_responses_for_the_sheet(server, request):
-    design = external_design(server, request, responses=["Fb_N", "work_j"])
-    header = sheet(server, design).text.splitlines()[0].split(",")
+def test_the_design_declares_its_responses_for_the_sheet(api, request):
+    design = external_design(api, request, responses=["Fb_N", "work_j"])
+    header = sheet(api, design).text.splitlines()[0].split(",")
     assert header[-2:] == ["Fb_N", "work_j"]
-    extra = sheet(server, design, responses="d_m").text.splitlines()[0].split(",")
+    extra = sheet(api, design, responses="d_m").text.splitlines()[0].split(",")
     assert extra[-3:] == ["Fb_N", "work_j", "d_m"]
 
 
-def test_a_design_that_contradicts_its_study_simulator_is_refused(server, request):
-    external = httpx.post(f"{server}{API}/studies", json={
+def test_a_design_that_contradicts_its_study_simulator_is_refused(api, request):
+    external = api.post(f"{API}/studies", json={
         **STUDY, "name": request.node.name, "simulator": "external"}).json()
-    simulated = httpx.post(f"{server}{API}/studies", json={
+    simulated = api.post(f"{API}/studies", json={
         **STUDY, "name": f"{request.node.name}-dem"}).json()
     assert simulated["simulator"] == "dem_core"
     for study, external_flag in ((external, False), (simulated, True)):
-        refused = httpx.post(f"{server}{API}/studies/{study['id']}/designs",
-                             json={"kind": "plackett-burman", "external": external_flag})
+        refused = api.post(f"{API}/studies/{study['id']}/designs",
+                           json={"kind": "plackett-burman", "external": external_flag})
         assert refused.status_code == 422, refused.text
         assert refused.json()["errors"][0]["field"] == "external"
-    inherited = httpx.post(f"{server}{API}/studies/{external['id']}/designs",
-                           json={"kind": "plackett-burman"}).json()
+    inherited = api.post(f"{API}/studies/{external['id']}/designs",
+                         json={"kind": "plackett-burman"}).json()
     assert inherited["external"] is True and inherited["counts"] == {"queued": 8}
-    discrepancy = httpx.post(f"{server}{API}/studies/{external['id']}/discrepancies", json={
+    discrepancy = api.post(f"{API}/studies/{external['id']}/discrepancies", json={
         "model": {"parameters": {"A": 7e11}}, "measurements": [
             {"name": "bending", "replicates": [{"peak_force_n": 600.0}]}]})
     assert discrepancy.status_code == 422, discrepancy.text
     assert discrepancy.json()["errors"][0]["field"] == "simulator"
-    resolution = httpx.post(f"{server}{API}/studies/{external['id']}/campaigns", json={
+    resolution = api.post(f"{API}/studies/{external['id']}/campaigns", json={
         "response": "Fb_N", "target": 600.0, "screening": {"fidelity": "coarse"}})
     assert resolution.status_code == 422, resolution.text
     assert "screening.fidelity" in resolution.text
 
 
-def test_a_sheet_that_xlsx_cannot_hold_is_refused_naming_the_column(server, request):
-    design = external_design(server, request)
-    refused = httpx.get(f"{server}{API}/designs/{design['id']}/runs",
-                        params={"format": "xlsx", "responses": "bad\x01name"})
+def test_a_sheet_that_xlsx_cannot_hold_is_refused_naming_the_column(api, request):
+    design = external_design(api, request)
+    refused = api.get(f"{API}/designs/{design['id']}/runs",
+                      params={"format": "xlsx", "responses": "bad\x01name"})
     assert refused.status_code == 422, refused.text
     assert refused.json()["errors"][0]["field"] == "bad\x01name"
     assert "format=csv" in refused.json()["detail"]
 
 
-def test_a_comma_in_a_tab_separated_sheet_is_not_read_as_a_decimal_point(server, request):
-    design = external_design(server, request)
-    run_id = httpx.get(f"{server}{API}/designs/{design['id']}/runs").json()["items"][0]["id"]
-    refused = httpx.post(f"{server}{API}/designs/{design['id']}/results",
-                         content=f"run_id\tFb_N\n{run_id}\t1,500\n")
+def test_a_comma_in_a_tab_separated_sheet_is_not_read_as_a_decimal_point(api, request):
+    design = external_design(api, request)
+    run_id = api.get(f"{API}/designs/{design['id']}/runs").json()["items"][0]["id"]
+    refused = api.post(f"{API}/designs/{design['id']}/results",
+                       content=f"run_id\tFb_N\n{run_id}\t1,500\n")
     assert refused.status_code == 422 and "'1,500' is not a number" in refused.text
 
 
-def test_two_files_in_one_multipart_field_are_refused(server, request):
-    design = external_design(server, request)
-    body = sheet(server, design).content
-    refused = httpx.post(f"{server}{API}/designs/{design['id']}/results",
-                         files=[("file", ("a.csv", body)), ("file", ("b.csv", body))])
+def test_two_files_in_one_multipart_field_are_refused(api, request):
+    design = external_design(api, request)
+    body = sheet(api, design).content
+    refused = api.post(f"{API}/designs/{design['id']}/results",
+                       files=[("file", ("a.csv", body)), ("file", ("b.csv", body))])
     assert refused.status_code == 422, refused.text
     assert refused.json()["errors"][0]["field"] == "file"
     assert "not 2" in refused.json()["detail"]
 
 
 @pytest.mark.parametrize("name", ["seed", "A [N/m^3]", "B (coded)"])
-def test_a_response_named_like_a_sheet_column_is_refused(server, request, name):
-    design = external_design(server, request)
-    refused = httpx.get(f"{server}{API}/designs/{design['id']}/runs",
-                        params={"format": "csv", "responses": name})
+def test_a_response_named_like_a_sheet_column_is_refused(api, request, name):
+    design = external_design(api, request)
+    refused = api.get(f"{API}/designs/{design['id']}/runs",
+                      params={"format": "csv", "responses": name})
     assert refused.status_code == 422, refused.text
     assert refused.json()["errors"][0]["field"] == "responses"
     assert name in refused.json()["detail"]

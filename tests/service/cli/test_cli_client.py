@@ -1,9 +1,10 @@
-"""``bondcal watch`` / ``bondcal submit`` against a real server with the stand-in simulator."""
+"""``bondcal watch`` / ``bondcal submit`` against a real server with the stand-in simulator,
+guarded by a bearer token: through the console script's ``main`` in this process, and the
+token from the environment through the console script itself."""
 
 import json
 import os
 import subprocess
-import sys
 import time
 
 import httpx
@@ -11,9 +12,11 @@ import pytest
 
 from service.cli.campaigns import study_id_for
 from service.cli.client import ClientError, connect, watch_design
+from tests.service.cli.test_cli import BONDCAL, run
 from tests.service.server import STUDY, free_port, start_server
 
-BONDCAL = [sys.executable, "-m", "service.cli"]
+TOKEN = "s3cret"
+AUTH = {"authorization": f"Bearer {TOKEN}"}
 UNIT = {"name": "unit", "factors": [{"name": "A", "low": -1.0, "high": 1.0},
                                     {"name": "B", "low": -1.0, "high": 1.0}]}
 
@@ -21,19 +24,19 @@ UNIT = {"name": "unit", "factors": [{"name": "A", "low": -1.0, "high": 1.0},
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     process, base = start_server(tmp_path_factory.mktemp("cli-client"),
-                                 env={"BONDCAL_STANDIN_DELAY_S": "0.2"})
+                                 env={"BONDCAL_API_TOKEN": TOKEN})
     yield base
     process.terminate()
     process.wait(timeout=30)
 
 
 def bondcal(base, *args):
-    return subprocess.run([*BONDCAL, *map(str, args), "--url", base, "--interval", "0.1"],
-                          capture_output=True, text=True, timeout=120)
+    """``bondcal args --url base`` with the token, in this process."""
+    return run(*args, "--url", base, "--interval", "0.1", "--token", TOKEN)
 
 
 def new_study(base, study, name):
-    response = httpx.post(f"{base}/api/v1/studies", json={**study, "name": name})
+    response = httpx.post(f"{base}/api/v1/studies", json={**study, "name": name}, headers=AUTH)
     assert response.status_code == 201, response.text
     return response.json()["id"]
 
@@ -42,8 +45,8 @@ def test_watch_follows_a_design_to_completion_with_a_progress_bar(server):
     slow = {**STUDY, "factors": [*STUDY["factors"], {"name": "delay_s", "low": 0, "high": 1}]}
     study_id = new_study(server, slow, "watch")
     design_id = httpx.post(f"{server}/api/v1/studies/{study_id}/designs", json={
-        "kind": "box-behnken", "factors": ["A", "B", "C"], "hold": {"delay_s": 1.0}}
-    ).json()["id"]
+        "kind": "box-behnken", "factors": ["A", "B", "C"], "hold": {"delay_s": 0.5}},
+        headers=AUTH).json()["id"]
     result = bondcal(server, "watch", design_id, "--json")
     assert result.returncode == 0, result.stderr
     lines = result.stderr.replace("\r", "\n").strip().splitlines()
@@ -137,29 +140,19 @@ def test_watch_polls_the_status_when_the_event_stream_drops():
     assert seen[1]["progress"] == 0.3
 
 
-def test_the_token_comes_from_the_flag_or_the_environment(tmp_path):
-    process, base = start_server(tmp_path, env={"BONDCAL_API_TOKEN": "s3cret"})
-    try:
-        study_id = httpx.post(f"{base}/api/v1/studies", json=STUDY,
-                              headers={"authorization": "Bearer s3cret"}).json()["id"]
-        env = {k: v for k, v in os.environ.items() if k != "BONDCAL_API_TOKEN"}
-        refused = subprocess.run([*BONDCAL, "submit", str(study_id), "--kind", "box-behnken",
-                                  "--factors", "A,B,C", "--url", base], env=env,
-                                 capture_output=True, text=True, timeout=120)
-        assert refused.returncode == 2 and "HTTP 401" in refused.stderr
-        created = subprocess.run([*BONDCAL, "submit", str(study_id), "--kind", "box-behnken",
-                                  "--factors", "A,B,C", "--url", base, "--token", "s3cret",
-                                  "--json"], env=env, capture_output=True, text=True,
-                                 timeout=120)
-        assert created.returncode == 0, created.stderr
-        watched = subprocess.run([*BONDCAL, "watch", str(json.loads(created.stdout)["id"]),
-                                  "--url", base], env={**env, "BONDCAL_API_TOKEN": "s3cret"},
-                                 capture_output=True, text=True, timeout=120)
-        assert watched.returncode == 0, watched.stderr
-        assert "succeeded=15" in watched.stderr
-    finally:
-        process.terminate()
-        process.wait(timeout=30)
+def test_the_token_comes_from_the_flag_or_the_environment(server, monkeypatch):
+    study_id = new_study(server, STUDY, "token")
+    monkeypatch.delenv("BONDCAL_API_TOKEN", raising=False)
+    submit = ["submit", study_id, "--kind", "box-behnken", "--factors", "A,B,C", "--url", server]
+    refused = run(*submit)
+    assert refused.returncode == 2 and "HTTP 401" in refused.stderr
+    created = run(*submit, "--token", TOKEN, "--json")
+    assert created.returncode == 0, created.stderr
+    watched = subprocess.run([*BONDCAL, "watch", str(json.loads(created.stdout)["id"]),
+                              "--url", server], env={**os.environ, "BONDCAL_API_TOKEN": TOKEN},
+                             capture_output=True, text=True, timeout=120)
+    assert watched.returncode == 0, watched.stderr
+    assert "succeeded=15" in watched.stderr
 
 
 def test_the_progress_bar_of_an_external_design_says_it_awaits_uploads():
@@ -201,7 +194,7 @@ def test_patiently_retries_a_service_that_does_not_answer_then_gives_up():
 def test_a_campaign_file_reuses_its_study_only_with_the_same_factors_and_simulator(
         server, request):
     study = {**STUDY, "name": request.node.name}
-    client = connect(server)
+    client = connect(server, TOKEN)
     first = study_id_for(client, study)
     assert study_id_for(client, study) == first
     with pytest.raises(ClientError, match="simulated by dem_core, not external"):

@@ -1,11 +1,13 @@
 """A campaign's HTML report on the stand-in surface, opened in headless Chromium: every
 figure drawn with no console error and no request off the host, every table within the
 page's width, one step numbering, and the figures checked by their data against the
-campaign's own fitted surface."""
+campaign's own fitted surface. The campaign is ``bondcal calibrate``'s, from a campaign
+file: the CLI path file → study → campaign → reports."""
 
 import httpx
 import numpy as np
 import pytest
+import yaml
 
 from doe.coding import Factor
 from tests.service.browser import (
@@ -18,24 +20,45 @@ from tests.service.browser import (
     screenshot,
     wait_for_figures,
 )
+from tests.service.cli.test_cli import run
 from tests.service.fitted import polynomial
 from tests.service.server import start_server
-from tests.service.workflows.test_calibration import CAMPAIGN, STUDY, SURFACE, stop, wait_campaign
+from tests.service.workflows.test_calibration import CAMPAIGN, STUDY, SURFACE, stop
 
 
 @pytest.fixture(scope="module")
-def finished(tmp_path_factory):
-    """A stand-in campaign run to the end, and its report's JSON."""
-    process, base = start_server(tmp_path_factory.mktemp("report"), "--simulator", SURFACE)
+def calibrated(tmp_path_factory):
+    """``bondcal calibrate`` of a campaign file on a server with the stand-in answering at
+    once: the server, the command's outcome and the folder it wrote the reports into."""
+    folder = tmp_path_factory.mktemp("report")
+    path = folder / "campaign.yaml"
+    path.write_text(yaml.safe_dump({"study": STUDY, "campaign": CAMPAIGN}))
+    process, base = start_server(folder, "--simulator", SURFACE,
+                                 env={"BONDCAL_STANDIN_DELAY_S": "0"})
     try:
-        study = httpx.post(f"{base}/api/v1/studies", json=STUDY).json()
-        created = httpx.post(f"{base}/api/v1/studies/{study['id']}/campaigns", json=CAMPAIGN)
-        campaign = wait_campaign(base, created.json()["id"], lambda c: c["state"] != "running")
-        assert campaign["state"] == "succeeded", campaign["error"]
-        content = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}/report").json()
-        yield base, campaign, content
+        done = run("calibrate", path, "--url", base, "--output", folder / "out",
+                   "--interval", "0.2")
+        yield base, done, folder / "out"
     finally:
         stop(process)
+
+
+@pytest.fixture(scope="module")
+def finished(calibrated):
+    """The campaign run to the end, and its report's JSON."""
+    base, _, _ = calibrated
+    [campaign] = httpx.get(f"{base}/api/v1/campaigns").json()["items"]
+    assert campaign["state"] == "succeeded", campaign["error"]
+    content = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}/report").json()
+    return base, campaign, content
+
+
+def test_bondcal_calibrate_runs_a_campaign_file_end_to_end(calibrated):
+    _, done, out = calibrated
+    assert done.returncode == 0, done.stderr
+    assert "calibration packings: mean" in done.stdout
+    written = {p.name for p in out.iterdir()}
+    assert {"report.html", "report.json", "verification.csv", "provenance.csv"} <= written
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
-"""Campaigns through the real HTTP API on the smooth stand-in surface: every stage, the
-validation of the request, and a service killed mid-campaign that finishes with no
-duplicate runs."""
+"""Campaigns through the HTTP API on the smooth stand-in surface: every stage and the
+validation of the request on the app in this process (tests/service/inprocess.py), and a
+service killed mid-campaign that finishes with no duplicate runs on a real server."""
 
 import io
 import os
@@ -16,6 +16,7 @@ from service.cli.campaigns import follow_campaign
 from service.cli.client import connect
 from storage import studies
 from storage.database import Database
+from tests.service.inprocess import app_client, as_client
 from tests.service.server import start_server
 from tests.service.standin import (
     FAST_RATIO_SLOPE,
@@ -23,6 +24,7 @@ from tests.service.standin import (
     SUGGESTED_SPEED_M_S,
 )
 
+API = "/api/v1"
 SURFACE = "tests.service.standin:campaign_surface"
 STUDY = {"name": "stand-in stem", "factors": [
     {"name": "A", "unit": "N/m^3", "low": 1.8e11, "high": 9.81e11},
@@ -32,15 +34,34 @@ STUDY = {"name": "stand-in stem", "factors": [
     "measured": {"Fb_N": 470.0}}
 CAMPAIGN = {"response": "Fb_N", "specimens": 2, "seed": 3,
             "verification": {"extra_specimens": 2}}
+# The campaigns of the tests on ``service``: (the study's fields beyond STUDY, the body).
+RUNS = {
+    "every stage": ({}, CAMPAIGN),
+    "multi-fidelity": ({"specimen": {"fidelity": "coarse"}},
+                       {**CAMPAIGN, "box_behnken": {"fidelity": "paper", "specimens": 1},
+                        "verification": {"fidelity": "paper", "extra_specimens": 2}}),
+    "corrected": ({"specimen": {"fidelity": "fast"}},
+                  {**CAMPAIGN, "verification": {"fidelity": "paper", "extra_specimens": 2}}),
+    "blocks": ({}, {**CAMPAIGN, "specimens": 3, "screening": {"min_factors": 4},
+                    "box_behnken": {"blocks": 3}, "verification": {"extra_specimens": 1}}),
+    "first-order": ({}, {**CAMPAIGN, "ascent": {"method": "first-order", "step_coded": 0.4}}),
+}
 
 
-def wait_campaign(base, campaign_id, until, timeout_s=120):
+def wait_campaign(target, campaign_id, until, timeout_s=120):
+    """The campaign once ``until(campaign)``, polling ``target`` (a client, or a server's
+    base URL)."""
+    client = as_client(target)
     deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        campaign = httpx.get(f"{base}/api/v1/campaigns/{campaign_id}").json()
-        if until(campaign):
-            return campaign
-        time.sleep(0.1)
+    try:
+        while time.monotonic() < deadline:
+            campaign = client.get(f"{API}/campaigns/{campaign_id}").json()
+            if until(campaign):
+                return campaign
+            time.sleep(0.1)
+    finally:
+        if client is not target:
+            client.close()
     raise AssertionError(f"campaign {campaign_id} did not get there: {campaign}")
 
 
@@ -51,27 +72,47 @@ def stop(process):
 
 @pytest.fixture(scope="module")
 def service(tmp_path_factory):
-    """One server for the tests that each work in a study of their own (see new_study)."""
-    process, base = start_server(tmp_path_factory.mktemp("campaigns"), "--simulator", SURFACE)
-    yield base
-    stop(process)
+    """The app with a pool of its own, the stand-in answering at once, and RUNS started
+    on it side by side, each in a study of its own: (client, campaign id by name)."""
+    with app_client(tmp_path_factory.mktemp("campaigns"), SURFACE, workers=2,
+                    standin_delay_s=0.0) as client:
+        started = {}
+        for name, (fields, body) in RUNS.items():
+            study = client.post(f"{API}/studies", json={
+                **STUDY, "name": f"{STUDY['name']}: {name}", **fields}).json()
+            created = client.post(f"{API}/studies/{study['id']}/campaigns", json=body)
+            assert created.status_code == 201, created.text
+            started[name] = created.json()["id"]
+        yield client, started
 
 
-def new_study(base, request, **fields) -> dict:
+@pytest.fixture(scope="module")
+def api(tmp_path_factory):
+    """The app without a pool, for the requests it refuses."""
+    with app_client(tmp_path_factory.mktemp("refusals")) as client:
+        yield client
+
+
+def new_study(client, request, **fields) -> dict:
     """A study like STUDY, named after the test (study names are unique on a server)."""
     body = {**STUDY, "name": f"{STUDY['name']}: {request.node.name}", **fields}
-    return httpx.post(f"{base}/api/v1/studies", json=body).json()
+    return client.post(f"{API}/studies", json=body).json()
 
 
-def test_a_campaign_runs_every_stage_and_hits_the_target(service, request):
-    study = new_study(service, request)
-    created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=CAMPAIGN)
-    assert created.status_code == 201, created.text
-    campaign = wait_campaign(service, created.json()["id"],
-                             lambda c: c["state"] != "running")
+def finished(service, name: str) -> dict:
+    """The campaign RUNS names, once it ended; it succeeded."""
+    client, started = service
+    campaign = wait_campaign(client, started[name], lambda c: c["state"] != "running",
+                             timeout_s=300)
     assert campaign["state"] == "succeeded", campaign["error"]
+    return campaign
+
+
+def test_a_campaign_runs_every_stage_and_hits_the_target(service):
+    client, _ = service
+    campaign = finished(service, "every stage")
     assert campaign["expected_wall_s"] > 0
-    report = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report").json()
+    report = client.get(f"{API}/campaigns/{campaign['id']}/report").json()
     outputs = report["outputs"]
     # H has no effect on the surface; A, B and C do, and the screening finds them.
     assert set(outputs["screening"]["chosen"]) == {"A", "B", "C"}
@@ -93,7 +134,7 @@ def test_a_campaign_runs_every_stage_and_hits_the_target(service, request):
     # the design's own analysis reads its coded values against the region it ran on, so its
     # actual A·B coefficient is the stand-in's 30/(2e11 · 2e10)
     [bbd] = campaign["designs"]["box-behnken"]
-    own = httpx.post(f"{service}/api/v1/designs/{bbd}/analysis", params={"response": "Fb_N"})
+    own = client.post(f"{API}/designs/{bbd}/analysis", params={"response": "Fb_N"})
     actual = {c["term"]: c["estimate"] for c in own.json()["coefficients"]["actual"]}
     assert actual["A:B"] == pytest.approx(30 / (2e11 * 2e10), rel=1e-6)
     assert outputs["optimum"]["predicted"] == pytest.approx(470.0, rel=1e-3)
@@ -105,19 +146,14 @@ def test_a_campaign_runs_every_stage_and_hits_the_target(service, request):
                                      "box_behnken_anova", "verification", "provenance"}
 
 
-def test_a_multi_fidelity_campaign_screens_coarse_and_calibrates_at_paper(service, request):
+def test_a_multi_fidelity_campaign_screens_coarse_and_calibrates_at_paper(service):
     """Screening and path at the coarse resolution on 2 packings; the Box–Behnken design
     and the verification at paper on the first packing (+2 new ones). The stand-in is 5 %
     higher at paper: the surface and its optimum are paper's, and the report states the
     resolution offset and that the factor ranking carried over."""
-    study = new_study(service, request, specimen={"fidelity": "coarse"})
-    body = {**CAMPAIGN, "box_behnken": {"fidelity": "paper", "specimens": 1},
-            "verification": {"fidelity": "paper", "extra_specimens": 2}}
-    created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=body)
-    assert created.status_code == 201, created.text
-    campaign = wait_campaign(service, created.json()["id"], lambda c: c["state"] != "running")
-    assert campaign["state"] == "succeeded", campaign["error"]
-    report = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report").json()
+    client, _ = service
+    campaign = finished(service, "multi-fidelity")
+    report = client.get(f"{API}/campaigns/{campaign['id']}/report").json()
     outputs, tables = report["outputs"], report["tables"]
     assert set(outputs["timing"]["by_fidelity"]) == {"coarse", "paper"}
     # expected before the screening: up to max_factors = 4, a 25-point design on 1 packing
@@ -127,7 +163,7 @@ def test_a_multi_fidelity_campaign_screens_coarse_and_calibrates_at_paper(servic
         {"stage": "ascent", "fidelity": "coarse", "packings": 2},
         {"stage": "box-behnken", "fidelity": "paper", "packings": 1},
         {"stage": "verification", "fidelity": "paper", "packings": 3}]
-    designs = {d: httpx.get(f"{service}/api/v1/designs/{d}").json()
+    designs = {d: client.get(f"{API}/designs/{d}").json()
                for ids in campaign["designs"].values() for d in ids}
     by_stage = {stage: {designs[d]["parameters"]["fidelity"] for d in ids}
                 for stage, ids in campaign["designs"].items()}
@@ -144,19 +180,15 @@ def test_a_multi_fidelity_campaign_screens_coarse_and_calibrates_at_paper(servic
     assert abs(outputs["verification"]["all"]["mean"] - 470.0) < 0.05 * 470.0
 
 
-def test_a_surface_at_another_resolution_is_corrected_where_it_is_used(service, request):
+def test_a_surface_at_another_resolution_is_corrected_where_it_is_used(service):
     """Surface at ``fast``, verification at ``paper``: the stand-in's ratio between the two,
     (1 + 0.1·a)/1.05, moves with A, so the ratio at the centre of the ranges misses the
     target at the surface's optimum. The correction round re-runs that optimum at paper on the
     calibration packings, solves the surface again through the local ratio, and the
     verification at the new point hits the target."""
-    study = new_study(service, request, specimen={"fidelity": "fast"})
-    body = {**CAMPAIGN, "verification": {"fidelity": "paper", "extra_specimens": 2}}
-    created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=body)
-    assert created.status_code == 201, created.text
-    campaign = wait_campaign(service, created.json()["id"], lambda c: c["state"] != "running")
-    assert campaign["state"] == "succeeded", campaign["error"]
-    report = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report").json()
+    client, _ = service
+    campaign = finished(service, "corrected")
+    report = client.get(f"{API}/campaigns/{campaign['id']}/report").json()
     outputs = report["outputs"]
     correction, verification = outputs["correction"], outputs["verification"]
     # the first optimum aimed through the centre's ratio, and missed at paper
@@ -164,7 +196,7 @@ def test_a_surface_at_another_resolution_is_corrected_where_it_is_used(service, 
     assert correction["aim_before"] == pytest.approx(
         470.0 * (1 + FAST_RATIO_SLOPE * a_centre) / PAPER_RESOLUTION_OFFSET, rel=1e-9)
     assert abs(correction["summary"]["relative_error_percent"]) > 3.0
-    final = httpx.get(f"{service}/api/v1/designs/{campaign['designs']['verification'][-1]}")
+    final = client.get(f"{API}/designs/{campaign['designs']['verification'][-1]}")
     assert final.json()["parameters"]["role"] == "verification"
     assert sorted(r["seed"] for r in correction["runs"]) == sorted(
         final.json()["parameters"]["calibration_seeds"])
@@ -181,27 +213,22 @@ def test_a_surface_at_another_resolution_is_corrected_where_it_is_used(service, 
     assert verification["verdict"]["verified"] and verification["verdict"]["reasons"] == []
     assert outputs["timing"]["runs_expected"]["verification"] == 2 + 2 + 2
     # the probe and the verification both run at the timing run's pilot speed
-    speeds = [httpx.get(f"{service}/api/v1/designs/{d}").json()["parameters"]
+    speeds = [client.get(f"{API}/designs/{d}").json()["parameters"]
               ["study_overrides"]["rig"]["first_speed_m_s"]
               for d in campaign["designs"]["verification"]]
     assert speeds == [SUGGESTED_SPEED_M_S, SUGGESTED_SPEED_M_S]
-    html = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report",
-                     params={"format": "html"}).text
+    html = client.get(f"{API}/campaigns/{campaign['id']}/report",
+                      params={"format": "html"}).text
     assert "Correction between resolutions" in html and "<b>Verified</b>" in html
 
 
-def test_a_box_behnken_stage_in_orthogonal_blocks_runs_one_packing_per_block(service, request):
+def test_a_box_behnken_stage_in_orthogonal_blocks_runs_one_packing_per_block(service):
     """Four factors in three orthogonal blocks: 27 runs, each block on one of the first three
     packings; the surface still carries the between-packing variance."""
-    study = new_study(service, request)
-    body = {**CAMPAIGN, "specimens": 3, "screening": {"min_factors": 4},
-            "box_behnken": {"blocks": 3}, "verification": {"extra_specimens": 1}}
-    created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=body)
-    assert created.status_code == 201, created.text
-    campaign = wait_campaign(service, created.json()["id"], lambda c: c["state"] != "running")
-    assert campaign["state"] == "succeeded", campaign["error"]
+    client, _ = service
+    campaign = finished(service, "blocks")
     [bbd] = campaign["designs"]["box-behnken"]
-    runs = httpx.get(f"{service}/api/v1/designs/{bbd}/runs").json()["items"]
+    runs = client.get(f"{API}/designs/{bbd}/runs").json()["items"]
     assert len(runs) == 27
     seeds_by_pair = {}
     for run in runs:
@@ -209,7 +236,7 @@ def test_a_box_behnken_stage_in_orthogonal_blocks_runs_one_packing_per_block(ser
         seeds_by_pair.setdefault(moving, set()).add(run["seed"])
     assert all(len(seeds) == 1 for pair, seeds in seeds_by_pair.items() if pair)
     assert len({run["seed"] for run in runs}) == 3
-    report = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report").json()
+    report = client.get(f"{API}/campaigns/{campaign['id']}/report").json()
     between = report["outputs"]["box_behnken"]["analysis"]["between_block_variance"]
     assert (between["n_blocks"], between["runs_per_block"]) == (3, 9)
     optimum = report["outputs"]["optimum"]
@@ -229,15 +256,15 @@ def test_a_box_behnken_stage_in_orthogonal_blocks_runs_one_packing_per_block(ser
     ({"specimens": 2, "box_behnken": {"blocks": 3}}, "box_behnken.blocks"),
     ({"box_behnken": {"blocks": 3, "specimens": 1}}, "not both"),
 ])
-def test_a_bad_campaign_is_refused_naming_the_field(service, request, body, field):
-    study = new_study(service, request)
-    before = httpx.get(f"{service}/api/v1/campaigns").json()["items"]
-    reply = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns",
-                       json={"response": "Fb_N", **body})
+def test_a_bad_campaign_is_refused_naming_the_field(api, request, body, field):
+    study = new_study(api, request)
+    before = api.get(f"{API}/campaigns").json()["items"]
+    reply = api.post(f"{API}/studies/{study['id']}/campaigns",
+                     json={"response": "Fb_N", **body})
     assert reply.status_code == 422
     assert reply.headers["content-type"].startswith("application/problem+json")
     assert field in reply.json()["detail"]
-    assert httpx.get(f"{service}/api/v1/campaigns").json()["items"] == before
+    assert api.get(f"{API}/campaigns").json()["items"] == before
 
 
 def test_a_campaign_survives_a_killed_service_without_duplicate_runs(database, tmp_path):
@@ -286,17 +313,14 @@ def test_a_campaign_survives_a_killed_service_without_duplicate_runs(database, t
     db.dispose()
 
 
-def test_the_first_order_path_follows_the_screening_gradient(service, request):
-    study = new_study(service, request)
-    body = {**CAMPAIGN, "ascent": {"method": "first-order", "step_coded": 0.4}}
-    created = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns", json=body)
-    campaign = wait_campaign(service, created.json()["id"], lambda c: c["state"] != "running")
-    assert campaign["state"] == "succeeded", campaign["error"]
-    outputs = httpx.get(f"{service}/api/v1/campaigns/{campaign['id']}/report").json()["outputs"]
+def test_the_first_order_path_follows_the_screening_gradient(service):
+    client, _ = service
+    campaign = finished(service, "first-order")
+    outputs = client.get(f"{API}/campaigns/{campaign['id']}/report").json()["outputs"]
     effects = {e["term"]: e["effect"] for e in outputs["screening"]["analysis"]["effects"]}
     chosen = outputs["screening"]["chosen"]
     design_id = campaign["designs"]["ascent"][0]
-    runs = httpx.get(f"{service}/api/v1/designs/{design_id}/runs").json()["items"]
+    runs = client.get(f"{API}/designs/{design_id}/runs").json()["items"]
     step = max(runs, key=lambda r: r["std_order"])["coded"]
     distance = sum(step[n] ** 2 for n in chosen) ** 0.5
     gradient = sum(effects[n] ** 2 for n in chosen) ** 0.5
@@ -306,32 +330,26 @@ def test_the_first_order_path_follows_the_screening_gradient(service, request):
     assert abs(outputs["verification"]["calibration_packings"]["mean"] - 470) < 0.05 * 470
 
 
-def test_a_study_with_malformed_validation_tests_is_refused(service, request):
-    study = new_study(service, request,
+def test_a_study_with_malformed_validation_tests_is_refused(api, request):
+    study = new_study(api, request,
                       measured={"Fb_N": 470.0, "validation": [{"name": "tension"}]})
-    reply = httpx.post(f"{service}/api/v1/studies/{study['id']}/campaigns",
-                       json={"response": "Fb_N"})
+    reply = api.post(f"{API}/studies/{study['id']}/campaigns", json={"response": "Fb_N"})
     assert reply.status_code == 422
     assert "measured.validation" in reply.json()["detail"]
 
 
 def test_a_cancelled_campaign_stops_and_leaves_no_queued_run(tmp_path):
-    process, base = start_server(tmp_path, "--simulator", SURFACE,
-                                 env={"BONDCAL_STANDIN_DELAY_S": "0.5"})
-    try:
-        study = httpx.post(f"{base}/api/v1/studies", json=STUDY).json()
-        campaign = httpx.post(f"{base}/api/v1/studies/{study['id']}/campaigns",
-                              json=CAMPAIGN).json()
-        wait_campaign(base, campaign["id"], lambda c: c["stage"] == "screening"
+    with app_client(tmp_path, SURFACE, workers=2, standin_delay_s=0.5) as client:
+        study = client.post(f"{API}/studies", json=STUDY).json()
+        campaign = client.post(f"{API}/studies/{study['id']}/campaigns", json=CAMPAIGN).json()
+        wait_campaign(client, campaign["id"], lambda c: c["stage"] == "screening"
                       and c["runs"]["total"] > 1)
-        cancelled = httpx.post(f"{base}/api/v1/campaigns/{campaign['id']}/cancel").json()
+        cancelled = client.post(f"{API}/campaigns/{campaign['id']}/cancel").json()
         assert cancelled["state"] == "cancelled"
-        final = wait_campaign(base, campaign["id"],
+        final = wait_campaign(client, campaign["id"],
                               lambda c: c["runs"]["finished"] == c["runs"]["total"])
         time.sleep(1.0)
-        again = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}").json()
-    finally:
-        stop(process)
+        again = client.get(f"{API}/campaigns/{campaign['id']}").json()
     assert final["runs"]["counts"].get("cancelled", 0) > 0
     assert "queued" not in again["runs"]["counts"] and again["stage"] == "screening"
 
@@ -340,18 +358,14 @@ def test_censored_runs_are_listed_and_stop_the_path_at_a_censored_best_step(tmp_
     """Runs that reach the travel limit unbroken (response ``failed`` = 0): the screening
     lists them and goes on; the path's best step, near 470 N, has a packing past the
     520 N limit, so the campaign stops there, naming the censored run."""
-    process, base = start_server(tmp_path, "--simulator",
-                                 "tests.service.standin:censoring_surface")
-    try:
-        study = httpx.post(f"{base}/api/v1/studies", json=STUDY).json()
-        created = httpx.post(f"{base}/api/v1/studies/{study['id']}/campaigns",
-                             json=CAMPAIGN).json()
-        campaign = wait_campaign(base, created["id"], lambda c: c["state"] != "running")
-        report = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}/report").json()
+    with app_client(tmp_path, "tests.service.standin:censoring_surface", workers=2,
+                    standin_delay_s=0.0) as client:
+        study = client.post(f"{API}/studies", json=STUDY).json()
+        created = client.post(f"{API}/studies/{study['id']}/campaigns", json=CAMPAIGN).json()
+        campaign = wait_campaign(client, created["id"], lambda c: c["state"] != "running")
+        report = client.get(f"{API}/campaigns/{campaign['id']}/report").json()
         named = re.findall(r"run (\d+) \(packing (\d+)\) at A = ", campaign["error"] or "")
-        runs = [httpx.get(f"{base}/api/v1/runs/{run_id}").json() for run_id, _ in named]
-    finally:
-        stop(process)
+        runs = [client.get(f"{API}/runs/{run_id}").json() for run_id, _ in named]
     assert campaign["state"] == "failed" and campaign["stage"] == "ascent", campaign["error"]
     assert "ascent (best step" in campaign["error"]
     assert "did not fail within the travel" in campaign["error"]

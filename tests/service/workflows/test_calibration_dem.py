@@ -4,12 +4,8 @@ rendered in headless Chromium."""
 
 import json
 import os
-import shutil
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import httpx
 import pandas as pd
@@ -137,26 +133,3 @@ def test_the_html_report_renders_in_headless_chromium(campaign, tmp_path):
     assert errors == [] and off_host == [] and overflowing == []
     assert shot.stat().st_size > 10_000
 
-
-def test_bondcal_calibrate_runs_a_campaign_file_end_to_end(tmp_path):
-    """The CLI path on the stand-in surface (fast): file → study → campaign → reports."""
-    import yaml
-
-    from tests.service.workflows.test_calibration import CAMPAIGN, STUDY
-
-    path = tmp_path / "campaign.yaml"
-    path.write_text(yaml.safe_dump({"study": STUDY, "campaign": CAMPAIGN}))
-    process, base = start_server(tmp_path, "--simulator", "tests.service.standin:"
-                                                          "campaign_surface")
-    try:
-        done = subprocess.run([sys.executable, "-m", "service.cli", "calibrate", str(path),
-                               "--url", base, "--output", str(tmp_path / "out")],
-                              capture_output=True, text=True, timeout=300)
-    finally:
-        os.killpg(process.pid, signal.SIGTERM)
-        process.wait(30)
-    assert done.returncode == 0, done.stderr
-    assert "calibration packings: mean" in done.stdout
-    written = {p.name for p in Path(tmp_path / "out").iterdir()}
-    assert {"report.html", "report.json", "verification.csv", "provenance.csv"} <= written
-    shutil.rmtree(tmp_path / "out")

@@ -1,5 +1,7 @@
-"""The discrepancy workflow through the real HTTP API, on the closed-form stand-in stem:
-every stage, the report, the command line, and bad requests refused naming the field."""
+"""The discrepancy workflow on the closed-form stand-in stem: every stage, the report and
+the command line through a real server; the findings that need no report run without the
+service (:func:`service.workflows.driver.run_locally`, each simulation once); bad
+requests refused naming the field, by the app in this process."""
 
 import json
 import math
@@ -8,10 +10,14 @@ import httpx
 import numpy as np
 import pytest
 
+from service.api.schemas import DiscrepancyIn
 from service.cli.main import main
+from service.workflows.discrepancy import Discrepancy, discrepancy_settings
 from service.workflows.discrepancy_catalogue import EFFECTS, EffectParameter, parameter_candidate
+from service.workflows.driver import LocalRunner, run_locally
+from tests.service.inprocess import app_client
 from tests.service.server import start_server
-from tests.service.workflows.test_calibration import stop, wait_campaign
+from tests.service.workflows.test_calibration import API, stop, wait_campaign
 
 SURFACE = "tests.service.standin:discrepancy_surface"
 STUDY = {"name": "stand-in stem", "factors": [{"name": "A", "low": 5e10, "high": 2e11}],
@@ -51,6 +57,7 @@ def measured(hidden: dict, seed: int = 0, cv: float = 0.02) -> list[dict]:
 
 @pytest.fixture(scope="module")
 def service(tmp_path_factory):
+    """A real server, which the command line needs, and the analyses with a report."""
     process, base = start_server(tmp_path_factory.mktemp("discrepancy"), "--simulator",
                                  SURFACE)
     study = httpx.post(f"{base}/api/v1/studies", json=STUDY).json()
@@ -58,13 +65,43 @@ def service(tmp_path_factory):
     stop(process)
 
 
+@pytest.fixture(scope="module")
+def api(tmp_path_factory):
+    """The app without a pool, for the refused requests, and the study as it stores it."""
+    with app_client(tmp_path_factory.mktemp("refusals")) as client:
+        yield client, client.post(f"{API}/studies", json=STUDY).json()
+
+
+@pytest.fixture(scope="module")
+def runner():
+    """One local pool of stand-in runs for the analyses run without the service: a run that
+    two analyses share (the model at the same condition and packing) runs once."""
+    with LocalRunner(SURFACE, workers=2) as local:
+        yield local
+
+
+def analysed(api, runner, **body) -> dict:
+    """The finished campaign of a discrepancy analysis of ``body`` run without the service,
+    its settings made as the API makes them."""
+    _, study = api
+    request = DiscrepancyIn(model={"parameters": {"A": 1e11}}, **body).model_dump()
+    settings = discrepancy_settings(request, study, {"A": 1e11})
+    return run_locally(Discrepancy(), study, settings, runner)
+
+
+def finished(base: str, created: httpx.Response) -> dict:
+    """The campaign just created, once it ended (each runs some 500 stand-in runs)."""
+    assert created.status_code == 201, created.text
+    return wait_campaign(base, created.json()["id"], lambda c: c["state"] != "running",
+                         timeout_s=600)
+
+
 def test_a_hidden_moisture_effect_is_named_calibrated_and_the_gap_shrinks(service):
     base, study_id = service
     body = {"model": {"parameters": {"A": 1e11}},
             "measurements": measured({"moisture.softening_per_percent": 0.012})}
-    created = httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies", json=body)
-    assert created.status_code == 201, created.text
-    campaign = wait_campaign(base, created.json()["id"], lambda c: c["state"] != "running")
+    campaign = finished(base, httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies",
+                                         json=body))
     assert campaign["state"] == "succeeded", campaign["error"]
     report = httpx.get(f"{base}/api/v1/campaigns/{campaign['id']}/report").json()
     outputs = report["outputs"]
@@ -86,11 +123,8 @@ def test_a_hidden_moisture_effect_is_named_calibrated_and_the_gap_shrinks(servic
     assert len(gap.splitlines()) == 1 + 4 * len(CONDITIONS)
 
 
-def test_measurements_that_agree_with_the_model_are_a_null_finding(service):
-    base, study_id = service
-    body = {"model": {"parameters": {"A": 1e11}}, "measurements": measured({}, seed=3)}
-    created = httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies", json=body)
-    campaign = wait_campaign(base, created.json()["id"], lambda c: c["state"] != "running")
+def test_measurements_that_agree_with_the_model_are_a_null_finding(api, runner):
+    campaign = analysed(api, runner, measurements=measured({}, seed=3))
     assert campaign["state"] == "succeeded" and campaign["stage"] == "done"
     found = campaign["outputs"]["discrepancy"]
     assert found["named"] is None and found["significant"] == 0
@@ -107,8 +141,8 @@ def test_an_effect_outside_the_catalogue_is_not_explained_and_nothing_is_named(s
     body = {"model": {"parameters": {"A": 1e11}},
             "measurements": measured({"interface.strength_ratio": 0.5}),
             "candidates": ["moisture", "strength_scatter"]}
-    created = httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies", json=body)
-    campaign = wait_campaign(base, created.json()["id"], lambda c: c["state"] != "running")
+    campaign = finished(base, httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies",
+                                         json=body))
     assert campaign["state"] == "succeeded" and campaign["stage"] == "done"
     found = campaign["outputs"]["discrepancy"]
     assert found["named"] is None and found["indistinguishable"] == []
@@ -135,18 +169,15 @@ def test_an_effect_outside_the_catalogue_is_not_explained_and_nothing_is_named(s
     assert "The candidates tested, calibrated in turn" in page
 
 
-def test_a_mis_calibrated_model_parameter_is_named_with_how_far_it_is_off(service):
+def test_a_mis_calibrated_model_parameter_is_named_with_how_far_it_is_off(api, runner):
     """The measured stem's bond scale A is 8 % above the calibrated one (every rig, every
     feature that scales with it): the model's own parameter A is the candidate named, off
     by about +8 %, not a physical effect."""
-    base, study_id = service
     data = measured({}, seed=5)
     for condition in data:
         condition["replicates"] = [{k: v * (1.0 if k == "displacement_at_peak_m" else 1.08)
                                     for k, v in r.items()} for r in condition["replicates"]]
-    body = {"model": {"parameters": {"A": 1e11}}, "measurements": data}
-    created = httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies", json=body)
-    campaign = wait_campaign(base, created.json()["id"], lambda c: c["state"] != "running")
+    campaign = analysed(api, runner, measurements=data)
     assert campaign["state"] == "succeeded", campaign["error"]
     found = campaign["outputs"]["discrepancy"]
     assert set(campaign["settings"]["candidates"]) >= {"A", "core_core.radius_ratio",
@@ -208,15 +239,14 @@ def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_p
       "measurements": [{"name": "x", "replicates": [{"peak_force_n": 1.0},
                                                     {"peak_force_n": 1.1}]}]}, "features"),
 ])
-def test_a_bad_analysis_is_refused_naming_the_field_and_nothing_is_written(service, change,
-                                                                           field):
-    base, study_id = service
-    before = httpx.get(f"{base}/api/v1/campaigns").json()["items"]
+def test_a_bad_analysis_is_refused_naming_the_field_and_nothing_is_written(api, change, field):
+    client, study = api
+    before = client.get(f"{API}/campaigns").json()["items"]
     body = {"model": {"parameters": {"A": 1e11}}, "measurements": measured({})} | change
-    response = httpx.post(f"{base}/api/v1/studies/{study_id}/discrepancies", json=body)
+    response = client.post(f"{API}/studies/{study['id']}/discrepancies", json=body)
     assert response.status_code in (404, 422), response.text
     assert field in response.json()["detail"]
-    assert httpx.get(f"{base}/api/v1/campaigns").json()["items"] == before
+    assert client.get(f"{API}/campaigns").json()["items"] == before
 
 
 def test_effect_parameters_code_their_range_with_off_at_minus_one():
@@ -276,13 +306,7 @@ def test_a_measured_curve_is_read_as_the_four_features():
     assert features["work_to_failure_j"] == pytest.approx(0.5 * 1000.0 * 0.002)
 
 
-def test_asked_to_retune_a_bond_parameter_it_calibrates_both_with_intervals():
-    from service.api.schemas import DiscrepancyIn
-    from service.workflows.discrepancy import Discrepancy, discrepancy_settings
-    from service.workflows.driver import LocalRunner, run_locally
-
-    study = {"id": 1, **STUDY, "factors": [{**STUDY["factors"][0], "scale": "linear",
-                                            "unit": ""}], "material": {}}
+def test_asked_to_retune_a_bond_parameter_it_calibrates_both_with_intervals(api, runner):
     hidden = {"moisture.softening_per_percent": 0.012}
     data = measured(hidden, seed=1, cv=0.01)
     for condition in data:  # the true bond scale is 5 % above the calibrated one
@@ -290,11 +314,7 @@ def test_asked_to_retune_a_bond_parameter_it_calibrates_both_with_intervals():
                                                           "initial_stiffness_n_per_m")
                                             else 1.0) for k, v in r.items()}
                                    for r in condition["replicates"]]
-    body = DiscrepancyIn(model={"parameters": {"A": 1e11}}, measurements=data,
-                         add="moisture", retune=["A"]).model_dump()
-    settings = discrepancy_settings(body, study, {"A": 1e11})
-    with LocalRunner(SURFACE, workers=1) as runner:
-        campaign = run_locally(Discrepancy(), study, settings, runner)
+    campaign = analysed(api, runner, measurements=data, add="moisture", retune=["A"])
     assert campaign["state"] == "succeeded", campaign["error"]
     rows = {r["parameter"]: r for r in campaign["outputs"]["calibration"]["parameters"]}
     assert rows["A"]["ci95_low"] < 1.05e11 < rows["A"]["ci95_high"]

@@ -25,6 +25,7 @@ API = "/api/v1"
 TENSION = {"name": "axial tension", "rig": {"kind": "tension"}, "response": "Fb_N",
            "measured": 150.0}
 BODY = {**CAMPAIGN, "validation": [TENSION]}
+AT_ONCE = {"BONDCAL_STANDIN_DELAY_S": "0"}  # the service-run campaign's stand-in
 
 
 def run_standin(base: str, campaign_id: int, *extra: str) -> subprocess.CompletedProcess:
@@ -54,7 +55,7 @@ def create(base: str, study: dict) -> tuple[dict, dict]:
 
 
 def test_an_external_campaign_runs_the_seed_chain_from_uploaded_sheets(tmp_path, capsys):
-    process, base = start_server(tmp_path, "--simulator", SURFACE)
+    process, base = start_server(tmp_path, "--simulator", SURFACE, env=AT_ONCE)
     try:
         external, campaign = create(base, {**STUDY, "name": "external stem",
                                            "simulator": "external"})
@@ -81,7 +82,7 @@ def test_an_external_campaign_runs_the_seed_chain_from_uploaded_sheets(tmp_path,
     finally:
         os.killpg(process.pid, signal.SIGKILL)
         process.wait(30)
-    process, base = start_server(tmp_path, "--simulator", SURFACE,
+    process, base = start_server(tmp_path, "--simulator", SURFACE, env=AT_ONCE,
                                  port=int(base.rsplit(":", 1)[1]))
     try:
         after = httpx.get(f"{base}{API}/campaigns/{campaign['id']}").json()
