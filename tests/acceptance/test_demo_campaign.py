@@ -18,6 +18,7 @@ import pytest
 import yaml
 from scipy import stats
 
+from dem_core.failure import NONE as NO_FAILURE
 from service.cli.demo import SEED_DATA
 from service.reports.render import campaign_report
 from storage import campaigns, studies
@@ -99,10 +100,10 @@ def test_a_run_that_did_not_break_is_censored_and_never_a_failure_force(
         report, outputs, stage_runs):
     provenance = report["tables"]["provenance"]
     # a peak is a failure force only where the specimen failed: it then has a failure
-    # mode and broken bonds; a run that reached its travel unbroken has no mode
-    assert all(p["failure_mode"] is not None and p["bonds_broken"] > 0
+    # mode and broken bonds; a run that reached its travel unbroken says so as its mode
+    assert all(p["failure_mode"] not in (None, NO_FAILURE) and p["bonds_broken"] > 0
                for p in provenance if p["failed"])
-    assert all(p["failure_mode"] is None for p in provenance if not p["failed"])
+    assert all(p["failure_mode"] == NO_FAILURE for p in provenance if not p["failed"])
     unbroken = {r["id"] for r in stage_runs["screening"] if not broke(r)}
     assert unbroken, "the premise: some screening corners do not fail within the travel"
     assert {c["run_id"] for c in outputs["screening"]["censored"]} == unbroken
@@ -177,7 +178,7 @@ def test_the_box_behnken_surface(outputs, stage_runs, demo_output):
         points
     assert len(bbd["table"]) == points and len(bbd["runs"]) == points * packings
     analysis = bbd["analysis"]
-    assert 0 < analysis["fit"]["r_squared"] <= 1
+    assert 0 < analysis["fit"]["r2"] <= 1
     anova = pd.DataFrame(analysis["anova"]).set_index("source")
     # the packing as a block, as Design-Expert lays it out; its residual tested for lack
     # of fit against the packing-level error

@@ -319,6 +319,7 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
     target; watch a simulated design finish live through the event stream; open the API
     docs (Swagger UI). Each page: no console error, no request off the host, a screenshot
     in test-artifacts/."""
+    from selenium.common.exceptions import StaleElementReferenceException
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import Select, WebDriverWait
 
@@ -332,7 +333,8 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
         assert screenshot(driver, f"pages-{name}").stat().st_size > 5_000
 
     with chromium(tmp_path / "profile", downloads=downloads) as driver:
-        wait = WebDriverWait(driver, 30)
+        # the live page replaces its status section as the events arrive
+        wait = WebDriverWait(driver, 30, ignored_exceptions=[StaleElementReferenceException])
         driver.get(f"{server}/")
         assert driver.current_url == f"{server}/login?next=/"
         driver.find_element(By.ID, "token").send_keys(TOKEN)
