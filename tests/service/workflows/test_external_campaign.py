@@ -3,6 +3,7 @@
 another process, which knows the service only through the run sheets and the upload
 endpoint; the service is killed and restarted while a stage awaits results."""
 
+import functools
 import io
 import os
 import signal
@@ -112,10 +113,11 @@ def test_an_external_campaign_runs_the_seed_chain_from_uploaded_sheets(tmp_path,
         follower.join(60)
         done = httpx.get(f"{base}{API}/campaigns/{campaign['id']}").json()
         service_run = wait_campaign(base, inside["id"], lambda c: c["state"] != "running")
-        ours = httpx.get(f"{base}{API}/campaigns/{campaign['id']}/report").json()
-        theirs = httpx.get(f"{base}{API}/campaigns/{inside['id']}/report").json()
-        html = httpx.get(f"{base}{API}/campaigns/{campaign['id']}/report",
-                         params={"format": "html"})
+        # a report is built on request, figures and all: seconds on a loaded machine
+        report = functools.partial(httpx.get, timeout=60)
+        ours = report(f"{base}{API}/campaigns/{campaign['id']}/report").json()
+        theirs = report(f"{base}{API}/campaigns/{inside['id']}/report").json()
+        html = report(f"{base}{API}/campaigns/{campaign['id']}/report", params={"format": "html"})
         runs = {d: httpx.get(f"{base}{API}/designs/{d}/runs").json()["items"]
                 for stage in done["designs"].values() for d in stage}
         external_designs = [httpx.get(f"{base}{API}/designs/{d}").json()["external"]
