@@ -15,6 +15,11 @@ from service.runner.simulation import SimulationError, SimulationOutput, Simulat
 DELAY_S = float(os.environ.get("BONDCAL_STANDIN_DELAY_S", "0.05"))
 
 
+def fb_n(coded: dict[str, float]) -> float:
+    """The stand-in's Fb = 500 + 100·A − 40·B at the coded levels (0 for a factor left out)."""
+    return 500 + 100 * coded.get("A", 0.0) - 40 * coded.get("B", 0.0)
+
+
 def simulate(request: SimulationRequest, progress) -> SimulationOutput:
     """The stand-in response surface."""
     started_unix_s = time.time()
@@ -22,7 +27,7 @@ def simulate(request: SimulationRequest, progress) -> SimulationOutput:
     for step in range(1, 5):
         time.sleep(delay_s / 4)
         progress(step / 4)
-    a, b = request.coded.get("A", 0.0), request.coded.get("B", 0.0)
+    a = request.coded.get("A", 0.0)
     if a == 0.5:
         raise SimulationError(f"non-finite velocity at step 812 (run {request.run_id})")
     if a == -0.75:
@@ -34,7 +39,7 @@ def simulate(request: SimulationRequest, progress) -> SimulationOutput:
         tag = int(request.actual.get("tag", 0))
         with open(os.path.join(markers, f"run-{request.run_id}-{tag}"), "w") as handle:
             handle.write("finished")
-    return SimulationOutput({"Fb_N": 500 + 100 * a - 40 * b}, engine_version="standin-1",
+    return SimulationOutput({"Fb_N": fb_n(request.coded)}, engine_version="standin-1",
                             curve={"pid": os.getpid(), "started_unix_s": started_unix_s})
 
 

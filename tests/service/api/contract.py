@@ -5,6 +5,7 @@ from fastapi.testclient import TestClient
 
 from tests.service.inprocess import BASE_URL
 from tests.service.server import STUDY
+from tests.service.standin import fb_n
 
 API = "/api/v1"
 TOKEN = "s3cret"
@@ -19,8 +20,8 @@ def fresh_client(client: TestClient, **kwargs) -> TestClient:
 
 
 def standin_fb(run: dict) -> float:
-    """The stand-in simulator's Fb = 500 + 100·A − 40·B (coded) for ``run``."""
-    return 500 + 100 * run["coded"].get("A", 0.0) - 40 * run["coded"].get("B", 0.0)
+    """The stand-in simulator's Fb for ``run`` (:func:`tests.service.standin.fb_n`)."""
+    return fb_n(run["coded"])
 
 
 def post_standin_results(client: TestClient, design_id: int, **request) -> list[dict]:
