@@ -27,15 +27,16 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 # The whole suite but the acceptance tests, one test module per worker process, as many
-# workers as cores.
+# workers as cores; more pytest options in PYTEST_FLAGS (make test PYTEST_FLAGS=--durations=0).
 PARALLEL := -n auto --dist loadfile
+PYTEST_FLAGS ?=
 
 test: $(STAMP) lint
-	$(BIN)/python -m pytest $(PARALLEL) --durations=30
+	$(BIN)/python -m pytest $(PARALLEL) --durations=30 $(PYTEST_FLAGS)
 
 # All but the tests marked slow, of one area if given: make test-fast AREA=tests/doe
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest $(PARALLEL) -m "not slow" $(AREA)
+	$(BIN)/python -m pytest $(PARALLEL) -m "not slow" --durations=10 $(PYTEST_FLAGS) $(AREA)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks.run

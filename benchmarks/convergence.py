@@ -53,18 +53,26 @@ def _row(r: dict) -> str:
             f"{r['difference_percent']:+.2f} | {r['wall_s']:.0f} | {r['slow_wall_s']:.0f} |")
 
 
-def main() -> None:
-    """Command-line entry point."""
-    parser = argparse.ArgumentParser(description=__doc__)
+def packing_arguments(description: str) -> argparse.Namespace:
+    """--fidelity (default paper), --seeds (packings, default 0,1,2, a list of ints) and
+    --threads (default 1): the options of a benchmark over packings."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--fidelity", default="paper")
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
+    args.seeds = [int(s) for s in args.seeds.split(",")]
+    return args
+
+
+def main() -> None:
+    """Command-line entry point."""
+    args = packing_arguments(__doc__)
     print("| packing | spheres | speed (m/s) (attempts) | periods to peak | kinetic/work | "
           "failure | peak (N) | peak at ¼ speed (N) | difference (%) | wall (s) | "
           "wall at ¼ speed (s) |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    study(args.fidelity, [int(s) for s in args.seeds.split(",")], args.threads)
+    study(args.fidelity, args.seeds, args.threads)
 
 
 if __name__ == "__main__":

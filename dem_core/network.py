@@ -17,6 +17,16 @@ sparse stiffness K of the network (6 degrees of freedom per particle).
   M^-½ K M^-½), whose stable explicit step is 2/ω; the per-bond bound times √Z_max that
   :mod:`dem_core.timestep` uses is far more cautious (see the reference note on
   quasi-static tests, section 2).
+* :func:`translational_frequency_rad_s` and :func:`least_inertia_scale`: rotational
+  inertia scaling. A bond's bending and twisting stiffness grow with λ⁴R⁴ (k_b = S_n I,
+  k_tw = S_t J, I = πR_B⁴/4) while a sphere's rotational inertia grows with R² (0.4 m R²),
+  so at a wide bond radius the highest mode is a rotation and sets the stable step, while
+  the slow modes that a quasi-static test excites are translational. Multiplying every
+  particle's rotational inertia by s lowers ω_max(s) towards ω_t, the highest frequency
+  with every rotation held (K's translational block K_uu with the masses), which no
+  scaling can go below; statics do not depend on inertia at all. This is the density
+  scaling of PFC applied to rotations only (O'Sullivan & Bray 2004 on the critical step of
+  rotating particles).
 """
 
 from __future__ import annotations
@@ -97,3 +107,27 @@ def highest_frequency_rad_s(stiffness: sparse.csr_matrix, mass: np.ndarray,
     except (ArpackNoConvergence, ArpackError):
         value = float(abs(scaled).sum(axis=1).max())
     return math.sqrt(max(float(value), 0.0))
+
+
+def translational_frequency_rad_s(stiffness: sparse.csr_matrix, mass_kg: np.ndarray) -> float:
+    """ω_t: the highest frequency of the network with every rotation held, the limit of
+    ω_max as the rotational inertia grows without bound (the block K_uu with the masses)."""
+    dofs = (DOF * np.arange(len(mass_kg))[:, None] + np.arange(3)).ravel()
+    return highest_frequency_rad_s(stiffness[dofs][:, dofs].tocsr(), np.repeat(mass_kg, 3))
+
+
+def least_inertia_scale(stiffness: sparse.csr_matrix, mass_kg: np.ndarray,
+                        inertia_kg_m2: np.ndarray, tolerance: float = 0.02,
+                        largest: float = 64.0) -> tuple[float, float, float]:
+    """The least power of two s ≤ ``largest`` at which rotations no longer limit the stable
+    step: ω_max with every rotational inertia × s within ``tolerance`` of ω_t. Returns
+    (s, ω_max at s, ω_t); ω_max falls monotonically with s (a heavier mass matrix lowers
+    every Rayleigh quotient)."""
+    translational = translational_frequency_rad_s(stiffness, mass_kg)
+    scale = 1.0
+    while True:
+        highest = highest_frequency_rad_s(stiffness, mass_diagonal(mass_kg,
+                                                                   scale * inertia_kg_m2))
+        if highest <= (1.0 + tolerance) * translational or scale >= largest:
+            return scale, highest, translational
+        scale *= 2.0

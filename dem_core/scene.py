@@ -38,7 +38,12 @@ from dem_core.kernels.stepper import (
     compute_forces,
     scratch_arrays,
 )
-from dem_core.network import highest_frequency_rad_s, mass_diagonal, stiffness_matrix
+from dem_core.network import (
+    highest_frequency_rad_s,
+    least_inertia_scale,
+    mass_diagonal,
+    stiffness_matrix,
+)
 from dem_core.timestep import (
     NETWORK_FRACTION,
     RAYLEIGH_FRACTION,
@@ -138,11 +143,18 @@ class Scene:
 
     def __init__(self, gravity_m_s2=(0.0, 0.0, 0.0), local_damping: float = 0.0,
                  bond_moments: bool = True, density_scale: float = 1.0,
-                 skin_m: float | None = None):
+                 skin_m: float | None = None, inertia_scale: float | None = 1.0):
+        """``inertia_scale`` multiplies every particle's rotational inertia (≥ 1; None: the
+        least power of two at which rotations no longer limit the bond network's stable
+        step, see :func:`dem_core.network.least_inertia_scale`), for quasi-static runs."""
         if not 0.0 <= local_damping < 1.0:
             raise InvalidSpecError("local_damping", f"must lie in [0, 1), got {local_damping}")
         if density_scale < 1.0:
             raise InvalidSpecError("density_scale", f"must be ≥ 1, got {density_scale}")
+        if inertia_scale is not None and not inertia_scale >= 1.0:
+            raise InvalidSpecError("inertia_scale", f"must be ≥ 1 or None, got {inertia_scale}")
+        self.inertia_scale = inertia_scale
+        self._network_frequency_rad_s: float | None = None
         self.gravity_m_s2 = np.asarray(gravity_m_s2, float)
         self.local_damping = float(local_damping)
         self.bond_moments = bool(bond_moments)
@@ -378,6 +390,7 @@ class Scene:
         self._reference = self.positions_m.copy()
         self._build_tables()
         self._build_bond_arrays()
+        self._scale_inertia()
         if self.skin_m is None:
             self.skin_m = DEFAULT_SKIN_DIAMETERS * 2.0 * float(self.radius_m.min())
         self._options = np.zeros(6)
@@ -485,7 +498,7 @@ class Scene:
             for m in np.unique(self.material))
         limit, mode, auto = rayleigh, "Rayleigh time step", RAYLEIGH_FRACTION * rayleigh
         if len(self.bond_i):
-            frequency = self.highest_bond_frequency_rad_s()
+            frequency = self._network_frequency_rad_s or self.highest_bond_frequency_rad_s()
             zeta = self.highest_bond_damping_rate_s() / (2.0 * frequency)
             bonds = (2.0 * float(damping_factor(zeta)) / frequency
                      * local_damping_factor(self.local_damping))
@@ -501,6 +514,18 @@ class Scene:
         if requested > limit:
             raise UnstableTimeStepError(requested, limit, mode)
         return float(requested)
+
+    def _scale_inertia(self) -> None:
+        """Multiply the rotational inertia by the given factor, or by the least one at which
+        rotations no longer limit the stable step (1 without bonds)."""
+        if self.inertia_scale is None:
+            if len(self.bond_i):
+                self.inertia_scale, self._network_frequency_rad_s, _ = least_inertia_scale(
+                    self.bond_stiffness_matrix(), self.mass_kg, self.inertia_kg_m2)
+            else:
+                self.inertia_scale = 1.0
+        self.inertia_kg_m2 = self.inertia_kg_m2 * self.inertia_scale
+        self._inv_inertia = 1.0 / self.inertia_kg_m2
 
     def bond_stiffness_matrix(self, dashpots: bool = False):
         """The intact bonds' linear stiffness matrix K, or with ``dashpots`` their viscous

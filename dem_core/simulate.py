@@ -9,7 +9,8 @@ run, ``work_to_failure_j``), the failure's mode and place (:mod:`dem_core.failur
 force–displacement curve, broken bonds by pair type over time, and diagnostics (time step
 and its limit, steps, travel limit, wall time (without the warm-up), the kernels' one-off
 warm-up (see :func:`warm_up`), bond updates per second, the kinetic-to-work ratio, T₁ and
-the run control's verdict, λ per pair, local damping and density scaling).
+the run control's verdict, λ per pair, local damping, density and rotational inertia
+scaling).
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ class RunSpec:
     notch_depth_m: float = 0.0
     local_damping: float = 0.0
     density_scale: float = 1.0
+    inertia_scale: float | None = 1.0
     bond_moments: bool = True
     time_step_s: float | None = None
     seed: int = 0
@@ -113,7 +115,7 @@ def build_scene(spec: RunSpec) -> tuple[Scene, object, dict]:
     """The specimen with its bonds and the rig mounted; returns (scene, probe, info)."""
     packing = specimen(spec.specimen)
     scene = Scene(local_damping=spec.local_damping, bond_moments=spec.bond_moments,
-                  density_scale=spec.density_scale)
+                  density_scale=spec.density_scale, inertia_scale=spec.inertia_scale)
     core = scene.add_material(spec.core_material)
     skin = scene.add_material(spec.skin_material)
     law = ContactLaw(spec.particle_restitution, spec.particle_friction,
@@ -310,6 +312,7 @@ def _load(spec: RunSpec, speed_m_s: float, progress) -> RunResult:
             modal_mass, responses["initial_stiffness_n_per_m"]),
         "local_damping": spec.local_damping,
         "density_scale": spec.density_scale,
+        "inertia_scale": scene.inertia_scale,
         "bond_moments": spec.bond_moments,
         "fidelity": spec.fidelity,
         "seed": spec.seed,

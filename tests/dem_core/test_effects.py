@@ -57,6 +57,7 @@ def test_strength_scatter_is_seeded_weibull_with_mean_one():
     assert draw_multipliers(Effects(), seed=3) is None
 
 
+@pytest.mark.slow
 def test_strength_scatter_changes_the_failure_of_a_specimen():
     plain = run_simulation(spec_for("tension", "coarse", threads=1))
     scattered = run_simulation(spec_for("tension", "coarse", threads=1,
@@ -65,6 +66,7 @@ def test_strength_scatter_changes_the_failure_of_a_specimen():
     assert scattered.diagnostics["effects"] == {"strength_scatter": {"weibull_modulus": 3.0}}
 
 
+@pytest.mark.slow
 def test_moisture_scales_stiffness_and_strength_exponentially():
     effects = Effects().with_values({"moisture.content_percent": REFERENCE_MOISTURE_PERCENT + 10,
                                      "moisture.softening_per_percent": 0.02})

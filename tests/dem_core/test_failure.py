@@ -64,6 +64,7 @@ def test_a_run_that_did_not_fail_has_no_mode_and_no_place_even_with_broken_bonds
     assert failure.bonds_broken == 8
 
 
+@pytest.mark.slow
 def test_a_pre_notched_specimen_fails_at_its_notch():
     spec = spec_for("three-point-bending", "coarse", threads=1, notch_x_m=0.030,
                     notch_depth_m=0.003)
@@ -76,6 +77,7 @@ def test_a_pre_notched_specimen_fails_at_its_notch():
     assert result.responses["peak_force_n"] < plain.responses["peak_force_n"]
 
 
+@pytest.mark.slow
 def test_a_core_weak_in_shear_cracks_from_its_neutral_axis_in_shear():
     """Bonds that cannot fail in tension but do in shear break in the inner half of the
     depth, where the shear stress of a bent beam peaks (at the neutral axis, z = 0), not
@@ -90,6 +92,7 @@ def test_a_core_weak_in_shear_cracks_from_its_neutral_axis_in_shear():
     assert abs(failure["location_m"][2]) < RADIUS / 2
 
 
+@pytest.mark.slow
 def test_a_stiff_skin_round_a_soft_core_crushes_under_a_narrow_indenter():
     """A skin ring as stiff and strong as the seed's core round a core 700 times softer
     than the seed's: under a 1 mm indenter the ring's local bending beneath the load breaks

@@ -15,6 +15,8 @@ from dem_core.failure import FLEXURE
 from dem_core.rigs import RIGS
 from dem_core.run_control import KINETIC_RATIO_LIMIT, MIN_PERIODS
 from dem_core.simulate import responses_of, run_simulation, spec_for
+from dem_core.specimen import specimen
+from tests.conftest import ROOT
 
 MODES = {"three-point-bending": FLEXURE, "tension": "tension", "compression": "crushing",
          "shear": "shear"}
@@ -25,6 +27,7 @@ def results():
     return {rig: run_simulation(spec_for(rig, "coarse", threads=1)) for rig in RIGS}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rig", RIGS)
 def test_each_rig_reports_responses_curve_and_diagnostics(results, rig):
     result = results[rig]
@@ -43,6 +46,7 @@ def test_each_rig_reports_responses_curve_and_diagnostics(results, rig):
         result.curve["broken_skin_skin"][-1] + result.curve["broken_skin_core"][-1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rig", RIGS)
 def test_each_rig_fails_in_its_own_mode_under_the_quasi_static_criterion(results, rig):
     result = results[rig]
@@ -53,11 +57,13 @@ def test_each_rig_fails_in_its_own_mode_under_the_quasi_static_criterion(results
     assert control["kinetic_to_work_ratio"] <= KINETIC_RATIO_LIMIT
 
 
+@pytest.mark.slow
 def test_the_bending_failure_starts_at_the_tension_face_under_the_indenter(results):
     x, _, z = results["three-point-bending"].failure["location_m"]
     assert abs(x - 0.024) < 0.004 and z < 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rig", RIGS)
 def test_a_failing_specimen_stops_soon_after_its_peak(results, rig):
     result = results[rig]
@@ -69,12 +75,14 @@ def test_a_failing_specimen_stops_soon_after_its_peak(results, rig):
         result.responses["peak_force_n"]
 
 
+@pytest.mark.slow
 def test_tension_peak_lies_on_a_linear_rise_of_the_initial_stiffness(results):
     r = results["tension"].responses
     assert r["peak_force_n"] / r["displacement_at_peak_m"] == pytest.approx(
         r["initial_stiffness_n_per_m"], rel=0.1)
 
 
+@pytest.mark.slow
 def test_a_run_that_reaches_its_travel_is_censored_without_work_to_failure():
     spec = spec_for("three-point-bending", "coarse", threads=1)
     short = dataclasses.replace(spec, rig=dataclasses.replace(spec.rig,
@@ -87,6 +95,7 @@ def test_a_run_that_reaches_its_travel_is_censored_without_work_to_failure():
     assert result.diagnostics["quasi_static"]["attempts"] == 1
 
 
+@pytest.mark.slow
 def test_a_too_fast_automatic_run_is_rerun_slower_until_quasi_static():
     spec = spec_for("three-point-bending", "coarse", threads=1)
     fast = dataclasses.replace(spec, rig=dataclasses.replace(spec.rig, first_speed_m_s=2.0))
@@ -95,6 +104,7 @@ def test_a_too_fast_automatic_run_is_rerun_slower_until_quasi_static():
     assert control["loading_speed_m_s"] < 2.0 / 1.5
 
 
+@pytest.mark.slow
 def test_a_given_speed_is_kept_and_judged():
     spec = spec_for("three-point-bending", "coarse", threads=1)
     given = dataclasses.replace(spec, rig=dataclasses.replace(spec.rig, loading_speed_m_s=2.0))
@@ -121,13 +131,26 @@ def test_responses_of_a_known_curve():
     assert r["work_to_failure_j"] == pytest.approx(0.5 * 100 * 1e-3)
 
 
-def test_same_inputs_same_result_and_thread_counts_agree(results):
-    again = run_simulation(spec_for("tension", "coarse", threads=1))
-    assert again.responses == results["tension"].responses
-    assert again.curve["force_n"] == results["tension"].curve["force_n"]
-    two = run_simulation(spec_for("tension", "coarse", threads=2))
-    assert two.responses == results["tension"].responses
-    assert two.curve["force_n"] == results["tension"].curve["force_n"]
+def short_tension(threads: int):
+    """The tension test on a 16 mm specimen, a third of the stem (421 spheres, 1,208
+    bonds): every kernel of the full test at a third of its cost."""
+    spec = spec_for("tension", "coarse", threads=threads)
+    return dataclasses.replace(spec, specimen=dataclasses.replace(spec.specimen,
+                                                                  length_m=0.016))
+
+
+@pytest.mark.slow
+def test_same_inputs_same_result_and_thread_counts_agree():
+    first = run_simulation(short_tension(1))
+    assert first.failure["failed"] and sum(first.bonds_broken.values()) > 0
+    again = run_simulation(short_tension(1))
+    assert again.responses == first.responses
+    assert again.curve["force_n"] == first.curve["force_n"]
+    assert again.failure == first.failure
+    two = run_simulation(short_tension(2))
+    assert two.responses == first.responses
+    assert two.curve["force_n"] == first.curve["force_n"]
+    assert two.failure == first.failure
 
 
 def test_bad_rig_and_parameter_names_are_refused_by_name():
@@ -143,11 +166,12 @@ def test_bad_rig_and_parameter_names_are_refused_by_name():
 
 WARM_UP_PROBE = """
 import json, time
-from dem_core.simulate import run_simulation, spec_for
+from tests.dem_core.test_rigs import short_tension
+from dem_core.simulate import run_simulation
 seconds, warm_ups = [], []
 for _ in range(2):
     started = time.perf_counter()
-    result = run_simulation(spec_for("tension", "coarse", threads=1))
+    result = run_simulation(short_tension(1))
     seconds.append(time.perf_counter() - started)
     warm_ups.append(result.diagnostics["warmup_s"])
 print(json.dumps([seconds, warm_ups]))
@@ -156,10 +180,12 @@ print(json.dumps([seconds, warm_ups]))
 
 @pytest.mark.slow
 def test_a_process_s_first_run_reports_its_kernel_compilation_as_warm_up(tmp_path):
-    # A cold numba cache, as a fresh worker has: the first run compiles every kernel.
+    # A cold numba cache, as a fresh worker has: the first run compiles every kernel. The
+    # packing is made here first, so that its time is not the first run's.
+    specimen(short_tension(1).specimen)
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", WARM_UP_PROBE], env=env, check=True,
-                         capture_output=True, text=True, timeout=600)
+                         capture_output=True, text=True, timeout=600, cwd=ROOT)
     (first_s, second_s), (first_warm_up, second_warm_up) = json.loads(
         out.stdout.strip().splitlines()[-1])
     extra_s = first_s - second_s

@@ -114,6 +114,7 @@ def test_every_variable_of_the_compose_file_is_documented_in_the_readme():
     assert names and all(f"`{name}`" in readme for name in names), names
 
 
+@pytest.mark.slow
 def test_the_entry_point_runs_bondcal_and_makes_the_cache_folders(tmp_path):
     env = {**os.environ, "PATH": f"{ROOT / '.venv' / 'bin'}:{os.environ['PATH']}",
            "BONDCAL_NUMBA_CACHE": str(tmp_path / "numba"),

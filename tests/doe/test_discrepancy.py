@@ -121,6 +121,7 @@ def _null_data(rng, n_conditions=8, replicates=5, cv=0.03):
     return data, predicted
 
 
+@pytest.mark.slow
 def test_under_the_null_the_tests_hold_their_level():
     rng = np.random.default_rng(11)
     candidates = {f"k{k}": (rng.normal(0, 0.1, size=(32, 1 + k % 2)), [[0, 2]] * (1 + k % 2),

@@ -9,6 +9,7 @@ is left out: it stays open by design until its design finishes; it has a test of
 its own.
 """
 
+import pytest
 import schemathesis
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
@@ -44,6 +45,7 @@ def fuzz(operation, failures: list, mode: GenerationMode, examples: int) -> None
         assert mode is GenerationMode.NEGATIVE, operation.label
 
 
+@pytest.mark.slow
 def test_no_generated_request_makes_the_service_fail(tmp_path):
     failures = []
     with app_client(tmp_path) as client:

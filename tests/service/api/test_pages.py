@@ -311,6 +311,7 @@ def test_the_guarded_servers_first_log_line_says_so(server, folder):
                              "sqlite:///")
 
 
+@pytest.mark.slow
 def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server, http,
                                                                           tmp_path):
     """Log in; create a study and an external Box–Behnken design through the forms;

@@ -56,6 +56,7 @@ def cluster():
         _stop(process)
 
 
+@pytest.mark.slow
 def test_two_replicas_on_one_database_run_every_run_exactly_once(postgres_database, cluster,
                                                                  tmp_path):
     url = postgres_database.url

@@ -138,6 +138,7 @@ def test_an_optimisation_has_a_ramp_per_goal_peaking_at_its_target():
     assert marker["x"][0] == pytest.approx(output["solutions"][0]["predicted"]["y"])
 
 
+@pytest.mark.slow
 def test_the_overlay_shades_where_every_response_meets_its_limits():
     """Two known responses with in-range goals: a grid point is shaded exactly when both
     known surfaces lie inside their limits there (the other factor at solution 1), and

@@ -53,6 +53,7 @@ def finished(calibrated):
     return base, campaign, content
 
 
+@pytest.mark.slow
 def test_bondcal_calibrate_runs_a_campaign_file_end_to_end(calibrated):
     _, done, out = calibrated
     assert done.returncode == 0, done.stderr
@@ -101,6 +102,7 @@ def axes_pair(figure: dict) -> tuple[str, str]:
             figure["layout"]["yaxis"]["title"]["text"][0])
 
 
+@pytest.mark.slow
 def test_the_report_draws_every_figure_offline_with_no_error(page):
     assert page["errors"] == [] and page["off_host"] == []
     assert page["overflowing"] == []

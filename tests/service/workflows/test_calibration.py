@@ -108,6 +108,7 @@ def finished(service, name: str) -> dict:
     return campaign
 
 
+@pytest.mark.slow
 def test_a_campaign_runs_every_stage_and_hits_the_target(service):
     client, _ = service
     campaign = finished(service, "every stage")
@@ -267,6 +268,7 @@ def test_a_bad_campaign_is_refused_naming_the_field(api, request, body, field):
     assert api.get(f"{API}/campaigns").json()["items"] == before
 
 
+@pytest.mark.slow
 def test_a_campaign_survives_a_killed_service_without_duplicate_runs(database, tmp_path):
     """On SQLite and on PostgreSQL: kill -9 of the whole service in the Box–Behnken stage,
     a restart on the same port, and ``bondcal calibrate``'s poller following throughout."""

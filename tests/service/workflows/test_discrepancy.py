@@ -96,6 +96,7 @@ def finished(base: str, created: httpx.Response) -> dict:
                          timeout_s=600)
 
 
+@pytest.mark.slow
 def test_a_hidden_moisture_effect_is_named_calibrated_and_the_gap_shrinks(service):
     base, study_id = service
     body = {"model": {"parameters": {"A": 1e11}},
@@ -193,6 +194,7 @@ def test_a_mis_calibrated_model_parameter_is_named_with_how_far_it_is_off(api, r
     assert abs(row["value"] - 1.08e11) < 3 * half_width < 0.03 * 1.08e11
 
 
+@pytest.mark.slow
 def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_path, capsys):
     base, study_id = service
     path = tmp_path / "measurements.json"

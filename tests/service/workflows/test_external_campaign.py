@@ -55,6 +55,7 @@ def create(base: str, study: dict) -> tuple[dict, dict]:
     return study, created.json()
 
 
+@pytest.mark.slow
 def test_an_external_campaign_runs_the_seed_chain_from_uploaded_sheets(tmp_path, capsys):
     process, base = start_server(tmp_path, "--simulator", SURFACE, env=AT_ONCE)
     try:
