@@ -229,6 +229,7 @@ def test_kill_9_of_the_service_then_restart_resumes_without_losing_or_duplicatin
     assert max(r["attempt"] for r in runs) == 2
 
 
+@pytest.mark.slow
 def test_scale_out_to_a_dask_scheduler_and_two_workers_on_loopback(tmp_path):
     import signal
 

@@ -25,6 +25,8 @@ from tests.service.fitted import polynomial
 from tests.service.server import start_server
 from tests.service.workflows.test_calibration import CAMPAIGN, STUDY, SURFACE, stop
 
+pytestmark = pytest.mark.slow  # campaigns on a real server
+
 
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory):
@@ -53,7 +55,6 @@ def finished(calibrated):
     return base, campaign, content
 
 
-@pytest.mark.slow
 def test_bondcal_calibrate_runs_a_campaign_file_end_to_end(calibrated):
     _, done, out = calibrated
     assert done.returncode == 0, done.stderr
@@ -102,7 +103,6 @@ def axes_pair(figure: dict) -> tuple[str, str]:
             figure["layout"]["yaxis"]["title"]["text"][0])
 
 
-@pytest.mark.slow
 def test_the_report_draws_every_figure_offline_with_no_error(page):
     assert page["errors"] == [] and page["off_host"] == []
     assert page["overflowing"] == []

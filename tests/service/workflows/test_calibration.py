@@ -147,6 +147,7 @@ def test_a_campaign_runs_every_stage_and_hits_the_target(service):
                                      "box_behnken_anova", "verification", "provenance"}
 
 
+@pytest.mark.slow
 def test_a_multi_fidelity_campaign_screens_coarse_and_calibrates_at_paper(service):
     """Screening and path at the coarse resolution on 2 packings; the Box–Behnken design
     and the verification at paper on the first packing (+2 new ones). The stand-in is 5 %

@@ -19,6 +19,8 @@ from tests.service.inprocess import app_client
 from tests.service.server import start_server
 from tests.service.workflows.test_calibration import API, stop, wait_campaign
 
+pytestmark = pytest.mark.slow  # campaigns on a real server
+
 SURFACE = "tests.service.standin:discrepancy_surface"
 STUDY = {"name": "stand-in stem", "factors": [{"name": "A", "low": 5e10, "high": 2e11}],
          "specimen": {"fidelity": "coarse"}, "rig": {"kind": "three-point-bending"}}
@@ -96,7 +98,6 @@ def finished(base: str, created: httpx.Response) -> dict:
                          timeout_s=600)
 
 
-@pytest.mark.slow
 def test_a_hidden_moisture_effect_is_named_calibrated_and_the_gap_shrinks(service):
     base, study_id = service
     body = {"model": {"parameters": {"A": 1e11}},
@@ -194,7 +195,6 @@ def test_a_mis_calibrated_model_parameter_is_named_with_how_far_it_is_off(api, r
     assert abs(row["value"] - 1.08e11) < 3 * half_width < 0.03 * 1.08e11
 
 
-@pytest.mark.slow
 def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_path, capsys):
     base, study_id = service
     path = tmp_path / "measurements.json"
