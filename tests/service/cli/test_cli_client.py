@@ -140,6 +140,7 @@ def test_watch_polls_the_status_when_the_event_stream_drops():
     assert seen[1]["progress"] == 0.3
 
 
+@pytest.mark.slow
 def test_the_token_comes_from_the_flag_or_the_environment(server, monkeypatch):
     study_id = new_study(server, STUDY, "token")
     monkeypatch.delenv("BONDCAL_API_TOKEN", raising=False)

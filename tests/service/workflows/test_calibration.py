@@ -182,6 +182,7 @@ def test_a_multi_fidelity_campaign_screens_coarse_and_calibrates_at_paper(servic
     assert abs(outputs["verification"]["all"]["mean"] - 470.0) < 0.05 * 470.0
 
 
+@pytest.mark.slow
 def test_a_surface_at_another_resolution_is_corrected_where_it_is_used(service):
     """Surface at ``fast``, verification at ``paper``: the stand-in's ratio between the two,
     (1 + 0.1·a)/1.05, moves with A, so the ratio at the centre of the ranges misses the
