@@ -73,7 +73,6 @@ def compare(fidelity: str, seed: int, threads: int, slowdown: float = 4.0) -> di
             "reference_time_step_s": reference.diagnostics["time_step_s"],
             "steps": scaled.diagnostics["steps"],
             "reference_steps": reference.diagnostics["steps"],
-            "quasi_static": scaled.diagnostics["quasi_static"]["met"],
             "peak_force_n": s["peak_force_n"], "reference_peak_force_n": r["peak_force_n"],
             "peak_percent": _difference_percent(s["peak_force_n"], r["peak_force_n"]),
             "displacement_percent": _difference_percent(s["displacement_at_peak_m"],

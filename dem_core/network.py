@@ -118,10 +118,10 @@ def translational_frequency_rad_s(stiffness: sparse.csr_matrix, mass_kg: np.ndar
 
 def least_inertia_scale(stiffness: sparse.csr_matrix, mass_kg: np.ndarray,
                         inertia_kg_m2: np.ndarray, tolerance: float = 0.02,
-                        largest: float = 64.0) -> tuple[float, float, float]:
+                        largest: float = 64.0) -> tuple[float, float]:
     """The least power of two s ≤ ``largest`` at which rotations no longer limit the stable
     step: ω_max with every rotational inertia × s within ``tolerance`` of ω_t. Returns
-    (s, ω_max at s, ω_t); ω_max falls monotonically with s (a heavier mass matrix lowers
+    (s, ω_max at s); ω_max falls monotonically with s (a heavier mass matrix lowers
     every Rayleigh quotient)."""
     translational = translational_frequency_rad_s(stiffness, mass_kg)
     scale = 1.0
@@ -129,5 +129,5 @@ def least_inertia_scale(stiffness: sparse.csr_matrix, mass_kg: np.ndarray,
         highest = highest_frequency_rad_s(stiffness, mass_diagonal(mass_kg,
                                                                    scale * inertia_kg_m2))
         if highest <= (1.0 + tolerance) * translational or scale >= largest:
-            return scale, highest, translational
+            return scale, highest
         scale *= 2.0

@@ -520,7 +520,7 @@ class Scene:
         rotations no longer limit the stable step (1 without bonds)."""
         if self.inertia_scale is None:
             if len(self.bond_i):
-                self.inertia_scale, self._network_frequency_rad_s, _ = least_inertia_scale(
+                self.inertia_scale, self._network_frequency_rad_s = least_inertia_scale(
                     self.bond_stiffness_matrix(), self.mass_kg, self.inertia_kg_m2)
             else:
                 self.inertia_scale = 1.0

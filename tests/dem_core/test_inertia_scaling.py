@@ -36,16 +36,15 @@ def mode_shape(xi):
     return phi, slope
 
 
-def closed_form_period_s(radius_ratio=1.0):
+def closed_form_period_s():
     mass = DENSITY * 4.0 / 3.0 * math.pi * R**3
-    bond_radius = radius_ratio * R
-    ei = SN * math.pi * bond_radius**4 / 4 * L
+    ei = SN * math.pi * R**4 / 4 * L
     length = SPANS * L
     omega = BETA_L**2 * math.sqrt(ei / (mass / L) / length**4)
     return 2 * math.pi / omega
 
 
-def cantilever(inertia_scale, radius_ratio=1.0, tip_speed_m_s=1e-3):
+def cantilever(inertia_scale, tip_speed_m_s=1e-3):
     """The clamped chain, moving in its first mode shape (positions straight, velocities
     and spins of the mode), stress-free, undamped."""
     scene = Scene(inertia_scale=inertia_scale)
@@ -59,7 +58,7 @@ def cantilever(inertia_scale, radius_ratio=1.0, tip_speed_m_s=1e-3):
     positions = np.column_stack([x, 0 * x, 0 * x])
     scene.add_particles(positions[:-1], R, full, velocities[:-1], spins[:-1])
     scene.add_particles(positions[-1:], R, half, velocities[-1:], spins[-1:])
-    bonds = BondParameters(SN, ST, 1e15, 1e15, radius_ratio=radius_ratio)
+    bonds = BondParameters(SN, ST, 1e15, 1e15)
     for a, b in ((full, full), (full, half)):
         scene.set_bond_parameters(a, b, bonds)
     assert scene.form_bonds(contact_radius_ratio=1.001) == SPANS
@@ -70,9 +69,10 @@ def cantilever(inertia_scale, radius_ratio=1.0, tip_speed_m_s=1e-3):
 def first_period_s(scene, periods=2):
     """The tip's period, from its downward zero crossings (linear between samples)."""
     dt = scene.prepare()
-    chunk = max(1, int(closed_form_period_s() / dt / 400))
+    period = closed_form_period_s()
+    chunk = max(1, int(period / dt / 400))
     times, tips = [0.0], [0.0]
-    while times[-1] < (periods + 0.6) * closed_form_period_s():
+    while times[-1] < (periods + 0.6) * period:
         scene.run(chunk)
         times.append(scene.time_s)
         tips.append(scene.positions_m[-1, 2])
@@ -97,7 +97,7 @@ def test_scaling_the_rotational_inertia_moves_the_first_period_by_under_one_perc
                                                                                     scale):
     scene = cantilever(scale)
     scaled = first_period_s(scene)
-    assert scene.inertia_scale >= (8.0 if scale else 1.0)
+    assert (scene.inertia_scale == scale) if scale else (scene.inertia_scale > 1.0)
     assert scaled == pytest.approx(plain, rel=0.01)
     assert scaled == pytest.approx(closed_form_period_s(), rel=0.01)
 
