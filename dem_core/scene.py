@@ -26,6 +26,7 @@ import numpy as np
 from dem_core.errors import InvalidSpecError, SimulationBlowUp, UnstableTimeStepError
 from dem_core.kernels import bond as bond_kernel
 from dem_core.kernels.neighbors import build_pairs, carry_history, slab_schedule
+from dem_core.kernels.serial import for_threads
 from dem_core.kernels.stepper import (
     BOND_MOMENTS,
     GRAVITY_X,
@@ -410,9 +411,10 @@ class Scene:
         self.group_velocity_m_s = np.ascontiguousarray(self.group_velocity_m_s)
         self.group_angular_velocity_rad_s = np.ascontiguousarray(
             self.group_angular_velocity_rad_s)
-        compute_forces(self.step, self.time_step_s, self._particles(), self._pairs(),
-                       self._bond_tuple(), self._wall_tuple(), self._options,
-                       self._wall_step, self._group_step, self._scratch)
+        for_threads(compute_forces)(self.step, self.time_step_s, self._particles(),
+                                    self._pairs(), self._bond_tuple(), self._wall_tuple(),
+                                    self._options, self._wall_step, self._group_step,
+                                    self._scratch)
         self.reset_sums()
         self._start_positions = self.positions_m.copy()
         self._energy_reference_j = (self.kinetic_energy_j() + self.bond_energy_j()
@@ -563,9 +565,9 @@ class Scene:
                                        mass_diagonal(self.mass_kg, self.inertia_kg_m2))**2
 
     def _rebuild_pairs(self) -> None:
-        first, second = build_pairs(self.positions_m, self.radius_m, self.skin_m)
-        history = carry_history(self._pair_i, self._pair_j, self._pair_xi, first, second,
-                                len(self.radius_m))
+        first, second = for_threads(build_pairs)(self.positions_m, self.radius_m, self.skin_m)
+        history = for_threads(carry_history)(self._pair_i, self._pair_j, self._pair_xi,
+                                             first, second, len(self.radius_m))
         order, self._pair_tasks, self._pair_phases = slab_schedule(first, second,
                                                                    self.positions_m)
         self._pair_i = np.ascontiguousarray(first[order])
@@ -605,15 +607,14 @@ class Scene:
         particles = self._particles()
         bonds = self._bond_tuple()
         walls = self._wall_tuple()
+        step = for_threads(advance)
         left = int(n_steps)
         while left > 0:
-            done, status, particle = advance(left, self.step, self.time_step_s, particles,
-                                             self._pairs(), bonds, walls,
-                                             self.group_velocity_m_s,
-                                             self.group_angular_velocity_rad_s, self._options,
-                                             self._wall_step, self._group_step,
-                                             self._wall_sum, self._group_sum, self._totals,
-                                             self._scratch)
+            done, status, particle = step(left, self.step, self.time_step_s, particles,
+                                          self._pairs(), bonds, walls, self.group_velocity_m_s,
+                                          self.group_angular_velocity_rad_s, self._options,
+                                          self._wall_step, self._group_step, self._wall_sum,
+                                          self._group_sum, self._totals, self._scratch)
             self.step += done
             left -= done
             if status == NON_FINITE:

@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from dem_core.kernels.serial import serial_twin
+
 
 @njit(cache=True, nogil=True)
 def _bucket(keys, n_buckets):
@@ -235,3 +237,7 @@ def max_displacement(pos, reference):
             top = max(top, d)
         best[b] = top
     return math.sqrt(best.max())
+
+
+serial_twin(build_pairs)
+serial_twin(carry_history)

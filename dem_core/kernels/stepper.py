@@ -21,6 +21,7 @@ from numba import get_thread_id, njit, prange
 
 from dem_core.kernels.bond import LANES, WORK_SIZE, bond_range
 from dem_core.kernels.contact import pair_range, wall_range
+from dem_core.kernels.serial import serial_twin
 
 BLOCKS = 64
 APART = 64  # padding after each thread's work row: two threads never write one cache line
@@ -211,3 +212,7 @@ def advance(n_steps, first_step, dt, particles, pairs, bonds, walls, group_vel, 
         if rebuild:
             return s + 1, REBUILD, -1
     return n_steps, OK, -1
+
+
+serial_twin(advance, kick_drift=serial_twin(kick_drift),
+            compute_forces=serial_twin(compute_forces), kick_check=serial_twin(kick_check))
