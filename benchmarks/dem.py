@@ -4,6 +4,9 @@ peer codes.
 dem_core's figures are those of ``bondcal bench dem`` (:func:`dem_core.bench.run_bench`);
 ``peers`` holds each installed peer's figures on the same problems, measured in the same
 run (:func:`benchmarks.peers.run_peers`), and the printout gives bondcal's ratio to each.
+``corrected_optimum`` is issue 33's goal run: the paper campaign's corrected optimum at
+λ = 2.26 (:func:`benchmarks.inertia_scaling.corrected_optimum_spec`) to failure, on 1 and
+2 threads, plain and with the automatic rotational inertia factor (one run each).
 """
 
 from __future__ import annotations
@@ -11,8 +14,36 @@ from __future__ import annotations
 import argparse
 import json
 
+from benchmarks.inertia_scaling import corrected_optimum_spec
 from benchmarks.peers import run_peers
 from dem_core.bench import print_bench, run_bench
+from dem_core.simulate import run_simulation
+
+INERTIA = {"plain": 1.0, "automatic inertia factor": None}
+
+
+def corrected_optimum_runs() -> dict:
+    """The corrected optimum's paper-resolution run on packing 0, by inertia and threads."""
+    runs = {}
+    for label, scale in INERTIA.items():
+        for threads in (1, 2):
+            result = run_simulation(corrected_optimum_spec("paper", 0, threads, scale))
+            d = result.diagnostics
+            runs[f"{label}, {threads} thread(s)"] = {
+                "wall_s": d["wall_s"], "steps": d["steps"], "time_step_s": d["time_step_s"],
+                "inertia_scale": d["inertia_scale"], "mode": result.failure["mode"],
+                "peak_force_n": result.responses["peak_force_n"],
+                "quasi_static": d["quasi_static"]["met"]}
+    return runs
+
+
+def print_corrected_optimum(runs: dict) -> None:
+    """One line per run of :func:`corrected_optimum_runs`."""
+    for label, run in runs.items():
+        print(f"corrected optimum (λ = 2.26, paper), {label}: {run['wall_s']:.1f} s, "
+              f"{run['steps']} steps of {run['time_step_s']:.3g} s (inertia × "
+              f"{run['inertia_scale']:g}), peak {run['peak_force_n']:.1f} N, {run['mode']}, "
+              f"quasi-static {'met' if run['quasi_static'] else 'NOT met'}")
 
 
 def print_ratios(result: dict) -> None:
@@ -32,12 +63,13 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = parser.parse_args(argv)
-    result = run_bench() | {"peers": run_peers()}
+    result = run_bench() | {"peers": run_peers(), "corrected_optimum": corrected_optimum_runs()}
     if args.json:
         print(json.dumps(result, indent=2))
     else:
         print_bench(result)
         print_ratios(result)
+        print_corrected_optimum(result["corrected_optimum"])
 
 
 if __name__ == "__main__":
