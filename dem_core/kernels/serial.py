@@ -1,8 +1,9 @@
 """Serial twins of the parallel kernels, for runs on one thread.
 
 A ``parallel=True`` kernel enters and leaves the thread pool at every ``prange`` loop, about
-ten times a step, and that costs the same whether the pool has one thread or many: on a
-specimen of a few hundred spheres it is a third of the step. The twin is the same Python
+ten times a step, and that costs the same whether the pool has one thread or many: on the
+tests' 421-sphere tension specimen the twins' step is 1.11 times faster, at the paper
+resolution no faster (``python -m benchmarks.serial_kernels``). The twin is the same Python
 function compiled with ``parallel=False`` (``prange`` runs as ``range``), so it computes the
 same sums in the same order.
 """
