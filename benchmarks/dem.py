@@ -16,34 +16,16 @@ import json
 
 from benchmarks.inertia_scaling import corrected_optimum_spec
 from benchmarks.peers import run_peers
-from dem_core.bench import print_bench, run_bench
-from dem_core.simulate import run_simulation
+from dem_core.bench import describe_run, paper_run, print_bench, run_bench
 
 INERTIA = {"plain": 1.0, "automatic inertia factor": None}
 
 
 def corrected_optimum_runs() -> dict:
     """The corrected optimum's paper-resolution run on packing 0, by inertia and threads."""
-    runs = {}
-    for label, scale in INERTIA.items():
-        for threads in (1, 2):
-            result = run_simulation(corrected_optimum_spec("paper", 0, threads, scale))
-            d = result.diagnostics
-            runs[f"{label}, {threads} thread(s)"] = {
-                "wall_s": d["wall_s"], "steps": d["steps"], "time_step_s": d["time_step_s"],
-                "inertia_scale": d["inertia_scale"], "mode": result.failure["mode"],
-                "peak_force_n": result.responses["peak_force_n"],
-                "quasi_static": d["quasi_static"]["met"]}
-    return runs
-
-
-def print_corrected_optimum(runs: dict) -> None:
-    """One line per run of :func:`corrected_optimum_runs`."""
-    for label, run in runs.items():
-        print(f"corrected optimum (λ = 2.26, paper), {label}: {run['wall_s']:.1f} s, "
-              f"{run['steps']} steps of {run['time_step_s']:.3g} s (inertia × "
-              f"{run['inertia_scale']:g}), peak {run['peak_force_n']:.1f} N, {run['mode']}, "
-              f"quasi-static {'met' if run['quasi_static'] else 'NOT met'}")
+    return {f"{label}, {threads} thread(s)": paper_run(
+        threads, corrected_optimum_spec("paper", 0, threads, scale))
+        for label, scale in INERTIA.items() for threads in (1, 2)}
 
 
 def print_ratios(result: dict) -> None:
@@ -69,7 +51,8 @@ def main(argv: list[str] | None = None) -> None:
     else:
         print_bench(result)
         print_ratios(result)
-        print_corrected_optimum(result["corrected_optimum"])
+        for label, run in result["corrected_optimum"].items():
+            print(describe_run(f"corrected optimum (λ = 2.26, paper), {label}", run))
 
 
 if __name__ == "__main__":

@@ -55,7 +55,8 @@ def corrected_optimum_spec(fidelity: str = "paper", seed: int = 0, threads: int 
                                                        first_speed_m_s=FIRST_SPEED_M_S))
 
 
-def _difference_percent(value: float, reference: float) -> float:
+def difference_percent(value: float, reference: float) -> float:
+    """100 (value − reference) / reference."""
     return 100.0 * (value - reference) / reference
 
 
@@ -74,10 +75,10 @@ def compare(fidelity: str, seed: int, threads: int, slowdown: float = 4.0) -> di
             "steps": scaled.diagnostics["steps"],
             "reference_steps": reference.diagnostics["steps"],
             "peak_force_n": s["peak_force_n"], "reference_peak_force_n": r["peak_force_n"],
-            "peak_percent": _difference_percent(s["peak_force_n"], r["peak_force_n"]),
-            "displacement_percent": _difference_percent(s["displacement_at_peak_m"],
+            "peak_percent": difference_percent(s["peak_force_n"], r["peak_force_n"]),
+            "displacement_percent": difference_percent(s["displacement_at_peak_m"],
                                                         r["displacement_at_peak_m"]),
-            "stiffness_percent": _difference_percent(s["initial_stiffness_n_per_m"],
+            "stiffness_percent": difference_percent(s["initial_stiffness_n_per_m"],
                                                      r["initial_stiffness_n_per_m"]),
             "mode": scaled.failure["mode"], "reference_mode": reference.failure["mode"],
             "wall_s": scaled.diagnostics["wall_s"],

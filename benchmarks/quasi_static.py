@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 
 from benchmarks.convergence import packing_arguments
+from benchmarks.inertia_scaling import difference_percent
 from dem_core.simulate import RunResult, run_simulation, spec_for
 
 SLOWDOWN = 4.0
@@ -34,8 +35,7 @@ HEADER = ("| packing | α | speed (m/s) | steps | periods to peak | kinetic/work
 
 
 def _percent(run: RunResult, reference: RunResult, response: str) -> float:
-    value, ref = run.responses[response], reference.responses[response]
-    return 100.0 * (value - ref) / ref
+    return difference_percent(run.responses[response], reference.responses[response])
 
 
 def row(seed: int, alpha: float, run: RunResult, reference: RunResult) -> str:

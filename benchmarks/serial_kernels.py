@@ -47,11 +47,7 @@ def loaded_scene(rig: str, fidelity: str, length_m: float | None):
 def cpu_s_per_step(scene, kernel, steps: int) -> float:
     """Step ``scene`` by up to ``steps`` with ``kernel``; CPU seconds per step done."""
     started = time.process_time()
-    done, status, _ = kernel(steps, scene.step, scene.time_step_s, scene._particles(),
-                             scene._pairs(), scene._bond_tuple(), scene._wall_tuple(),
-                             scene.group_velocity_m_s, scene.group_angular_velocity_rad_s,
-                             scene._options, scene._wall_step, scene._group_step,
-                             scene._wall_sum, scene._group_sum, scene._totals, scene._scratch)
+    done, status, _ = kernel(*scene.stepping_arguments(steps))
     elapsed = time.process_time() - started
     scene.step += done
     if status == REBUILD:

@@ -82,16 +82,27 @@ def bending_scene() -> Scene:
     return scene
 
 
-def paper_run(threads: int) -> dict:
-    """One paper-resolution bending run of the seed's optimum to failure, under the
-    automatic run control, on ``threads`` threads (packing cached, kernels warm)."""
-    result = run_simulation(spec_for("three-point-bending", "paper", threads=threads))
+def paper_run(threads: int, spec=None) -> dict:
+    """One paper-resolution bending run to failure (the seed's optimum unless ``spec`` is
+    given), under the automatic run control, on ``threads`` threads (packing cached,
+    kernels warm)."""
+    spec = spec or spec_for("three-point-bending", "paper", threads=threads)
+    result = run_simulation(spec)
     d = result.diagnostics
     return {"wall_s": d["wall_s"], "steps": d["steps"], "time_step_s": d["time_step_s"],
+            "inertia_scale": d["inertia_scale"],
             "failed": result.failure["failed"], "mode": result.failure["mode"],
             "peak_force_n": result.responses["peak_force_n"],
             "quasi_static": d["quasi_static"]["met"],
             "attempts": d["quasi_static"]["attempts"]}
+
+
+def describe_run(label: str, run: dict) -> str:
+    """One line on a :func:`paper_run` record."""
+    return (f"{label}: {run['wall_s']:.1f} s, {run['steps']} steps of "
+            f"{run['time_step_s']:.3g} s (rotational inertia × {run['inertia_scale']:g}), "
+            f"peak {run['peak_force_n']:.1f} N, {run['mode']}, quasi-static "
+            f"{'met' if run['quasi_static'] else 'NOT met'} in {run['attempts']} attempt(s)")
 
 
 def _rate(scene: Scene, steps: int, items: int, threads: int) -> float:
@@ -160,8 +171,5 @@ def print_bench(result: dict) -> None:
     print(f"memory: {result['memory_bytes_per_particle']:.0f} bytes per particle; "
           f"warm start {result['warm_start_s']:.2f} s")
     for label, run in result["paper_run"].items():
-        print(f"paper-resolution bending run to failure on {label[:-1]} thread(s): "
-              f"{run['wall_s']:.1f} s, {run['steps']} steps of {run['time_step_s']:.3g} s, "
-              f"peak {run['peak_force_n']:.1f} N, {run['mode']}, quasi-static "
-              f"{'met' if run['quasi_static'] else 'NOT met'} in {run['attempts']} "
-              f"attempt(s)")
+        print(describe_run(f"paper-resolution bending run to failure on {label[:-1]} "
+                           f"thread(s)", run))

@@ -604,17 +604,10 @@ class Scene:
         """Advance ``n_steps`` time steps (rebuilding the pair list when needed)."""
         if not self._prepared:
             self.prepare()
-        particles = self._particles()
-        bonds = self._bond_tuple()
-        walls = self._wall_tuple()
         step = for_threads(advance)
         left = int(n_steps)
         while left > 0:
-            done, status, particle = step(left, self.step, self.time_step_s, particles,
-                                          self._pairs(), bonds, walls, self.group_velocity_m_s,
-                                          self.group_angular_velocity_rad_s, self._options,
-                                          self._wall_step, self._group_step, self._wall_sum,
-                                          self._group_sum, self._totals, self._scratch)
+            done, status, particle = step(*self.stepping_arguments(left))
             self.step += done
             left -= done
             if status == NON_FINITE:
@@ -622,6 +615,15 @@ class Scene:
             self._check_energy()
             if status != 0:
                 self._rebuild_pairs()
+
+    def stepping_arguments(self, n_steps: int) -> tuple:
+        """The arguments of :func:`~dem_core.kernels.stepper.advance` (or its serial twin)
+        for ``n_steps`` steps from the current state."""
+        return (n_steps, self.step, self.time_step_s, self._particles(), self._pairs(),
+                self._bond_tuple(), self._wall_tuple(), self.group_velocity_m_s,
+                self.group_angular_velocity_rad_s, self._options, self._wall_step,
+                self._group_step, self._wall_sum, self._group_sum, self._totals,
+                self._scratch)
 
     def energy_input_j(self) -> float:
         """Energy put into the scene since prepare(): the initial kinetic, bond and contact
