@@ -22,6 +22,11 @@ class Strict(BaseModel):
 
 
 Number = Annotated[float, StrictType(), AllowInfNan(False)]  # a JSON number: not "1.5", not true
+# One rule for every seed (designs, campaigns, optimisations, discrepancies): any integer
+# in [0, 2⁶³ − 1]. Each seed goes to numpy's SeedSequence or default_rng (any non-negative
+# integer); the bound is the 64-bit signed integer in which the database keeps seeds.
+MAX_SEED = 2**63 - 1
+Seed = Annotated[int, Field(ge=0, le=MAX_SEED)]
 MIN_RANGE_ULP = 100
 
 
@@ -100,7 +105,7 @@ class DesignIn(Strict):
     n_steps: int = Field(default=5, ge=2, le=50)
     runs: list[dict[str, Number]] = Field(default_factory=list, max_length=10_000)
     hold: dict[str, Number] = Field(default_factory=dict)
-    seed: int = Field(default=0, ge=0, le=2**63 - 1)
+    seed: Seed = 0
     randomize: bool = True
     external: bool | None = None
     max_attempts: int = Field(default=3, ge=1, le=20)
@@ -163,7 +168,7 @@ class DesignOptimisationIn(Strict):
     goals: list[GoalIn] = Field(min_length=1, max_length=10)
     model: Literal[MODELS] | None = None  # type: ignore[valid-type]
     n_starts: int = Field(default=32, ge=4, le=512)
-    seed: int = Field(default=0, ge=0, le=2**32 - 1)
+    seed: Seed = 0
     max_solutions: int = Field(default=10, ge=1, le=50)
 
     @field_validator("goals")
@@ -281,7 +286,7 @@ class CampaignIn(Strict):
     target: float | None = None
     factors: list[str] | None = Field(default=None, min_length=2)
     specimens: int = Field(default=1, ge=1, le=20)
-    seed: int = Field(default=0, ge=0, le=2**32 - 1)
+    seed: Seed = 0
     max_attempts: int = Field(default=3, ge=1, le=20)
     screening: ScreeningIn = Field(default_factory=ScreeningIn)
     ascent: AscentIn = Field(default_factory=AscentIn)
@@ -361,6 +366,6 @@ class DiscrepancyIn(Strict):
     # model packings per condition: 4 keeps null data on fresh packings quiet in ≥ 19 of
     # 20 (benchmarks.discrepancy_false_alarms); 1 only when the data are the model's own
     specimens: int = Field(default=4, ge=1, le=20)
-    seed: int = Field(default=0, ge=0, le=2**32 - 1)
+    seed: Seed = 0
     alpha: float = Field(default=0.05, gt=0, lt=0.5)
     max_attempts: int = Field(default=3, ge=1, le=20)

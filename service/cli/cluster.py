@@ -17,7 +17,13 @@ import sys
 import httpx
 
 from service.cli.options import DEFAULT_URL
-from service.runner.executor import TLS_FILES, InsecureSchedulerError, is_loopback, security_for
+from service.runner.executor import (
+    TLS_FILES,
+    InsecureSchedulerError,
+    is_loopback,
+    pinned_address,
+    scheduler_connection,
+)
 
 NO_DASK_RETRIES = {"DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}
 
@@ -40,13 +46,15 @@ def scheduler_command(host: str, port: int) -> list[str]:
     if protocol == "tcp" and not is_loopback(host):
         raise InsecureSchedulerError(f"scheduler on {host}: beyond loopback it needs TLS "
                                      f"({', '.join(TLS_FILES.values())})")
+    if protocol == "tcp":  # listen where the check said: localhost resolved once, here
+        host = pinned_address(host)
     return [_dask(), "scheduler", "--host", host, "--port", str(port), "--protocol",
             protocol, "--no-dashboard", *tls_flags()]
 
 
 def worker_command(scheduler: str, nworkers: int | None, name: str | None) -> list[str]:
     """The ``dask worker`` command line of ``bondcal worker``."""
-    security_for(scheduler)
+    scheduler, _ = scheduler_connection(scheduler)
     command = [_dask(), "worker", scheduler, "--nthreads", "1",
                "--nworkers", str(nworkers or os.cpu_count() or 1), "--no-dashboard",
                *tls_flags()]
@@ -66,7 +74,7 @@ def cmd_worker(args) -> int:
 def _exec(build) -> int:
     try:
         command = build()
-    except InsecureSchedulerError as err:
+    except (InsecureSchedulerError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     os.execve(command[0], command, {**os.environ, **NO_DASK_RETRIES})

@@ -16,34 +16,38 @@ def cmd_serve(args) -> int:
     from sqlalchemy.engine import make_url
 
     from service.api.app import Settings, create_app
+    from service.runner.executor import (
+        InsecureSchedulerError,
+        is_loopback,
+        pinned_address,
+        scheduler_connection,
+    )
     from storage.database import default_url
 
-    settings = Settings(
-        database_url=args.database or os.environ.get("BONDCAL_DATABASE_URL") or default_url(),
-        simulator=args.simulator or os.environ.get("BONDCAL_SIMULATOR", DEFAULT_SIMULATOR),
-        workers=args.workers or _int_env("BONDCAL_WORKERS"),
-        scheduler=args.scheduler or os.environ.get("BONDCAL_SCHEDULER") or None,
-        api_token=os.environ.get("BONDCAL_API_TOKEN") or None,
-        lease_s=float(os.environ.get("BONDCAL_LEASE_S", "30")))
-    from service.runner.executor import is_loopback
-
-    if not is_loopback(args.host) and not settings.api_token:
+    api_token = os.environ.get("BONDCAL_API_TOKEN") or None
+    scheduler = args.scheduler or os.environ.get("BONDCAL_SCHEDULER") or None
+    if not is_loopback(args.host) and not api_token:
         print(f"error: serving on {args.host} (beyond loopback) needs BONDCAL_API_TOKEN",
               file=sys.stderr)
         return EXIT_BAD_INPUT
-    if settings.scheduler:
-        from service.runner.executor import InsecureSchedulerError, security_for
-
-        try:
-            security_for(settings.scheduler)
-        except InsecureSchedulerError as err:
-            print(f"error: {err}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-    print(f"bondcal serving on http://{args.host}:{args.port} "
+    try:  # names resolve once, here: the server binds and connects where it checked
+        host = pinned_address(args.host)
+        if scheduler:
+            scheduler, _ = scheduler_connection(scheduler)
+    except (InsecureSchedulerError, OSError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    settings = Settings(
+        database_url=args.database or os.environ.get("BONDCAL_DATABASE_URL") or default_url(),
+        simulator=args.simulator or os.environ.get("BONDCAL_SIMULATOR", DEFAULT_SIMULATOR),
+        workers=args.workers or _int_env("BONDCAL_WORKERS"), scheduler=scheduler,
+        api_token=api_token, lease_s=float(os.environ.get("BONDCAL_LEASE_S", "30")))
+    shown = f"[{host}]" if ":" in host else host
+    print(f"bondcal serving on http://{shown}:{args.port} "
           f"({'bearer-token auth on' if settings.api_token else 'no auth: loopback only'}; "
           f"database {make_url(settings.database_url).render_as_string(hide_password=True)})",
           file=sys.stderr, flush=True)
-    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level="warning")
+    uvicorn.run(create_app(settings), host=host, port=args.port, log_level="warning")
     return 0
 
 
@@ -56,8 +60,10 @@ def add_commands(sub) -> None:
     """Register ``serve`` on the ``bondcal`` parser."""
     serve = sub.add_parser("serve", help="run the REST API and the worker pool")
     serve.add_argument("--host", default="127.0.0.1",
-                       help="address to listen on (default 127.0.0.1; any other needs "
-                            "BONDCAL_API_TOKEN)")
+                       help="address to listen on (default 127.0.0.1; anything but an "
+                            "address in 127.0.0.0/8, ::1 or the name localhost needs "
+                            "BONDCAL_API_TOKEN; a name is resolved once and the server "
+                            "binds to that address)")
     serve.add_argument("--port", type=int, default=8000, help="port (default 8000)")
     serve.add_argument("--database", help="SQLAlchemy URL (env BONDCAL_DATABASE_URL; "
                                           "default: ./bondcal.sqlite3)")

@@ -18,6 +18,7 @@ import os
 import re
 import socket
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import dask
 from distributed import Client, LocalCluster
@@ -72,19 +73,46 @@ TLS_FILES = {"ca_file": "BONDCAL_DASK_TLS_CA_FILE", "cert": "BONDCAL_DASK_TLS_CE
              "key": "BONDCAL_DASK_TLS_KEY"}
 
 
+LOOPBACK_NAME = "localhost"
+
+
 def is_loopback(host: str) -> bool:
-    """Is ``host`` a loopback address (127.0.0.0/8, ``::1``), or a name that resolves to
-    loopback addresses only? A name that does not resolve is not loopback."""
+    """Is ``host`` loopback by address: an IP literal in 127.0.0.0/8 or ``::1`` (brackets
+    allowed), or the name ``localhost``? No other name is, whatever it resolves to: a DNS
+    answer may change between this check and the connection (DNS rebinding)."""
+    if host.lower().rstrip(".") == LOOPBACK_NAME:
+        return True
     try:
         return ipaddress.ip_address(host.strip("[]")).is_loopback
     except ValueError:
-        pass
-    try:
-        addresses = {info[4][0] for info in socket.getaddrinfo(host, None)}
-    except (OSError, UnicodeError):
         return False
-    return bool(addresses) and all(
-        ipaddress.ip_address(a.split("%")[0]).is_loopback for a in addresses)
+
+
+def pinned_address(host: str) -> str:
+    """The IP literal to bind or connect to for ``host``, resolved once: what was checked
+    is what is used. A literal is returned as it is; a name takes its first IPv4 answer
+    (else its first answer). Raises OSError when the name does not resolve, or when
+    ``localhost`` resolves beyond loopback."""
+    bare = host.strip("[]")
+    try:
+        return str(ipaddress.ip_address(bare))
+    except ValueError:
+        pass
+    answers = [info[4][0].split("%")[0] for info in socket.getaddrinfo(bare, None)]
+    address = next((a for a in answers if ":" not in a), answers[0])
+    if is_loopback(host) and not ipaddress.ip_address(address).is_loopback:
+        raise OSError(f"{host} resolves to {address}, beyond loopback")
+    return address
+
+
+def _host_port(address: str) -> tuple[str, str, int | None]:
+    """(scheme, host, port) of ``scheme://host:port`` (host without brackets)."""
+    parts = urlsplit(address)
+    try:
+        port = parts.port
+    except ValueError as err:
+        raise InsecureSchedulerError(f"scheduler {address}: {err}") from err
+    return parts.scheme, parts.hostname or "", port
 
 
 def security_for(address: str) -> Security | None:
@@ -92,11 +120,11 @@ def security_for(address: str) -> Security | None:
 
     ``tls://`` needs the CA, certificate and key files named by ``BONDCAL_DASK_TLS_CA_FILE``,
     ``BONDCAL_DASK_TLS_CERT`` and ``BONDCAL_DASK_TLS_KEY``.  Plain ``tcp://`` is accepted
-    only on loopback (127.0.0.0/8, ::1, localhost): runs and results would otherwise cross
-    the network readable and forgeable by anyone on it.
+    only on loopback by address (127.0.0.0/8, ::1, localhost; see :func:`is_loopback`):
+    runs and results would otherwise cross the network readable and forgeable by anyone
+    on it.
     """
-    scheme, _, rest = address.partition("://")
-    host = rest.rsplit(":", 1)[0].strip("[]") if rest else ""
+    scheme, host, _ = _host_port(address)
     if scheme == "tls":
         files = {key: os.environ.get(name) for key, name in TLS_FILES.items()}
         missing = [TLS_FILES[k] for k, v in files.items() if not v or not Path(v).is_file()]
@@ -105,14 +133,28 @@ def security_for(address: str) -> Security | None:
                                          f"{', '.join(missing)}")
         return Security(tls_ca_file=files["ca_file"], tls_client_cert=files["cert"],
                         tls_client_key=files["key"], require_encryption=True)
-    if scheme in ("tcp", "") and is_loopback(host):
+    if scheme == "tcp" and is_loopback(host):
         return None
     raise InsecureSchedulerError(f"scheduler {address}: only tls:// is accepted beyond "
                                  "loopback (see docs/scale-out.md)")
 
 
+def scheduler_connection(address: str) -> tuple[str, Security | None]:
+    """The address to connect to and its security settings (see :func:`security_for`).
+    A plain ``tcp://localhost`` is pinned to the address ``localhost`` resolves to once,
+    so that the connection goes where the check said; a TLS address keeps its name (TLS
+    checks the certificate against it)."""
+    security = security_for(address)
+    if security is not None:
+        return address, security
+    scheme, host, port = _host_port(address)
+    literal = pinned_address(host)
+    shown = f"[{literal}]" if ":" in literal else literal
+    return f"{scheme}://{shown}" + (f":{port}" if port is not None else ""), None
+
+
 def remote_client(address: str) -> Client:
     """A client of an existing Dask scheduler at ``address`` (TLS beyond loopback)."""
-    security = security_for(address)
+    address, security = scheduler_connection(address)
     with dask.config.set(DASK_SETTINGS):
         return _prepared(Client(address, security=security))

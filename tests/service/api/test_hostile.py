@@ -6,6 +6,7 @@ Read top to bottom, this is the promise list: the status and problem body each c
 """
 
 import concurrent.futures
+import socket
 import subprocess
 import sys
 
@@ -167,15 +168,54 @@ def test_the_openapi_spec_declares_the_bearer_scheme(guarded):
     assert docs.status_code == 200 and "swagger" in docs.text.lower()
 
 
-# ---- 5. the loopback test resolves names ----------------------------------------------
+# ---- 5. loopback is an address, never a name that resolves to one -------------------
 
 @pytest.mark.parametrize("host, loopback", [
     ("127.0.0.1", True), ("127.3.4.5", True), ("::1", True), ("[::1]", True),
-    ("localhost", True), ("127.0.0.1.nip.io.invalid", False),
-    ("127.attacker.invalid", False), ("10.0.0.1", False), ("0.0.0.0", False),
+    ("localhost", True), ("LocalHost.", True), ("127.0.0.1.nip.io", False),
+    ("localhost.attacker.invalid", False), ("127.attacker.invalid", False),
+    ("10.0.0.1", False), ("0.0.0.0", False), ("::", False),
 ])
-def test_loopback_means_an_address_or_a_name_that_resolves_to_one(host, loopback):
+def test_loopback_means_a_loopback_address_or_the_name_localhost(host, loopback):
     assert is_loopback(host) is loopback
+
+
+def test_a_name_that_resolves_to_loopback_is_not_loopback_and_is_not_resolved(monkeypatch,
+                                                                               capsys):
+    """DNS rebinding: a name answering 127.0.0.1 at the check may answer another address
+    at the connection, so the check never asks."""
+    asked = []
+
+    def resolver(host, *args, **kwargs):
+        asked.append(host)
+        return [(socket.AF_INET, socket.SOCK_STREAM, 6, "", ("127.0.0.1", 0))]
+
+    monkeypatch.setattr(socket, "getaddrinfo", resolver)
+    assert not is_loopback("127.0.0.1.nip.io")
+    assert main(["serve", "--host", "127.0.0.1.nip.io", "--database", "sqlite://"]) == 2
+    assert "beyond loopback" in capsys.readouterr().err
+    assert main(["serve", "--scheduler", "tcp://127.0.0.1.nip.io:8786",
+                 "--database", "sqlite://"]) == 2
+    assert "only tls://" in capsys.readouterr().err
+    assert asked == []
+
+
+def test_localhost_resolving_beyond_loopback_is_refused(monkeypatch, capsys):
+    monkeypatch.setattr(socket, "getaddrinfo", lambda host, *a, **k: [
+        (socket.AF_INET, socket.SOCK_STREAM, 6, "", ("192.0.2.1", 0))])
+    assert main(["serve", "--host", "localhost", "--database", "sqlite://"]) == 2
+    assert "localhost resolves to 192.0.2.1, beyond loopback" in capsys.readouterr().err
+
+
+def test_serving_on_localhost_binds_the_address_it_resolved_to(tmp_path):
+    process, base = start_server(tmp_path, "--host", "localhost")
+    try:
+        log = (tmp_path / f"server-{base.rsplit(':', 1)[1]}.log").read_text()
+        assert f"bondcal serving on {base} (no auth: loopback only" in log
+        assert httpx.get(f"{base}/health", timeout=5).status_code == 200
+    finally:
+        process.terminate()
+        process.wait(30)
 
 
 # ---- 6. CSV downloads are spreadsheet-safe and say they are files ----------------------
@@ -258,6 +298,39 @@ def test_a_design_with_repeated_factors_or_a_huge_seed_is_422_with_errors(api, r
     reply = api.post(f"{API}/studies/{study['id']}/designs", json=body)
     problem = assert_problem(reply, 422, field)
     assert [e["field"] for e in problem["errors"]] == [field]
+
+
+SEED_BODIES = {
+    "design": lambda study, seed: (f"{API}/studies/{study}/designs",
+                                   {"kind": "box-behnken", "factors": ["A", "B", "C"],
+                                    "seed": seed}),
+    "campaign": lambda study, seed: (f"{API}/studies/{study}/campaigns",
+                                     {"target": 628.0, "seed": seed}),
+    "discrepancy": lambda study, seed: (f"{API}/studies/{study}/discrepancies",
+                                        {"measurements": [], "seed": seed}),
+}
+
+
+@pytest.mark.parametrize("kind", [*SEED_BODIES, "optimisation"])
+def test_every_seed_takes_the_same_bound_and_a_larger_one_is_422_naming_it(api, request,
+                                                                           kind):
+    """One rule for seeds, as the README's error table says: [0, 2⁶³ − 1]."""
+    if kind == "optimisation":
+        design, _ = box_behnken_with_results(api, request.node.name)
+    else:
+        study = new_study(api, request.node.name)["id"]
+    for seed, refused in ((2**63 - 1, False), (2**63, True), (-1, True)):
+        if kind == "optimisation":
+            url, body = (f"{API}/designs/{design['id']}/optimisation",
+                         {"goals": [{"response": "Fb_N", "goal": "target", "target": 470.0}],
+                          "seed": seed})
+        else:
+            url, body = SEED_BODIES[kind](study, seed)
+        reply = api.post(url, json=body)
+        fields = [e["field"] for e in reply.json().get("errors", [])]
+        assert ("seed" in fields) is refused, (seed, reply.text)
+        if refused:
+            assert_problem(reply, 422, "seed")
 
 
 def test_valid_clients_see_no_change(api, request):
