@@ -17,12 +17,6 @@
 # ratio of the centre's responses (the timing runs), and the report shows how the
 # screening's factor ranking carried over to the surface.
 #
-# Rotational inertia scaling (inertia_scale: null, the automatic factor): at λ = 2.26 the
-# bonds' bending and twisting modes, not the specimen's, set the stable step; with the
-# automatic factor (8 at the paper resolution) a paper run takes about half the steps, and
-# peak, displacement at peak and initial stiffness stay within 0.3 %, 0.3 % and 0.7 % of
-# the plain run loaded 4 times slower on 3 packings (README, "Rotational inertia scaling").
-#
 # First speed 1.2 m/s: at 0.5 m/s the centre peaked 37.6 periods T₁ in at paper resolution
 # (measured), 1.2 m/s puts it about 16 in; the timing runs then set each resolution's speed.
 # `bondcal calibrate service/seed_paper/campaign-paper.yaml` on a running service runs it.
@@ -68,7 +62,6 @@ study:
     first_speed_m_s: 1.2
   material:
     bond_radius_ratio: 2.26
-    inertia_scale: null
   measured:
     peak_force_n: 628.0
 campaign:

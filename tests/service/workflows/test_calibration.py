@@ -400,8 +400,6 @@ def test_the_shipped_campaign_files_are_valid_and_resolve_their_stages(name):
 
     from service.api.schemas import CampaignIn, StudyIn
     from service.cli.demo import SEED_DATA
-    from service.runner.dem_simulator import run_spec
-    from service.runner.simulation import SimulationRequest
     from service.workflows.calibration import corrects_resolution, stage_table
 
     document = yaml.safe_load((SEED_DATA / name).read_text())
@@ -416,7 +414,3 @@ def test_the_shipped_campaign_files_are_valid_and_resolve_their_stages(name):
     else:
         assert {f for f, _ in table.values()} == {"coarse"}
         assert not corrects_resolution(study, settings)
-    # The paper campaign's runs (λ = 2.26) take the automatic rotational inertia factor
-    # (None), the demo's the plain inertia.
-    spec = run_spec(SimulationRequest(0, 1, {}, {}, 0, study))
-    assert spec.inertia_scale == (None if name == "campaign-paper.yaml" else 1.0)
