@@ -21,6 +21,7 @@ def cmd_serve(args) -> int:
         is_loopback,
         pinned_address,
         scheduler_connection,
+        url_host,
     )
     from storage.database import default_url
 
@@ -42,8 +43,7 @@ def cmd_serve(args) -> int:
         simulator=args.simulator or os.environ.get("BONDCAL_SIMULATOR", DEFAULT_SIMULATOR),
         workers=args.workers or _int_env("BONDCAL_WORKERS"), scheduler=scheduler,
         api_token=api_token, lease_s=float(os.environ.get("BONDCAL_LEASE_S", "30")))
-    shown = f"[{host}]" if ":" in host else host
-    print(f"bondcal serving on http://{shown}:{args.port} "
+    print(f"bondcal serving on http://{url_host(host)}:{args.port} "
           f"({'bearer-token auth on' if settings.api_token else 'no auth: loopback only'}; "
           f"database {make_url(settings.database_url).render_as_string(hide_password=True)})",
           file=sys.stderr, flush=True)

@@ -105,6 +105,11 @@ def pinned_address(host: str) -> str:
     return address
 
 
+def url_host(literal: str) -> str:
+    """An IP literal as it stands in a URL: IPv6 in brackets."""
+    return f"[{literal}]" if ":" in literal else literal
+
+
 def _host_port(address: str) -> tuple[str, str, int | None]:
     """(scheme, host, port) of ``scheme://host:port`` (host without brackets)."""
     parts = urlsplit(address)
@@ -148,9 +153,8 @@ def scheduler_connection(address: str) -> tuple[str, Security | None]:
     if security is not None:
         return address, security
     scheme, host, port = _host_port(address)
-    literal = pinned_address(host)
-    shown = f"[{literal}]" if ":" in literal else literal
-    return f"{scheme}://{shown}" + (f":{port}" if port is not None else ""), None
+    return (f"{scheme}://{url_host(pinned_address(host))}"
+            + (f":{port}" if port is not None else "")), None
 
 
 def remote_client(address: str) -> Client:
