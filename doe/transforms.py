@@ -62,9 +62,12 @@ def box_cox_profile(exog: np.ndarray, y: np.ndarray, alpha: float = 0.05,
 
     ci_low, ci_high = crossing(LAMBDA_RANGE[0]), crossing(LAMBDA_RANGE[1])
     holds_one = (ci_low is None or ci_low <= 1.0) and (ci_high is None or 1.0 <= ci_high)
+    low = f"{ci_low:.3g}" if ci_low is not None else f"below {LAMBDA_RANGE[0]:g}"
+    high = f"{ci_high:.3g}" if ci_high is not None else f"above {LAMBDA_RANGE[1]:g}"
+    interval = f"{100 * (1 - alpha):g} % interval of λ, {low} to {high}"
     return {"lambda": grid.tolist(), "ln_residual_ss": ln_ss.tolist(), "best_lambda": best,
             "ci_low": ci_low, "ci_high": ci_high, "ln_residual_ss_limit": limit,
             "current_lambda": 1.0, "alpha": alpha, "dof": int(dof),
-            "advice": ("none: λ = 1 lies inside the interval" if holds_one else
-                       f"transform the response: λ = 1 lies outside the interval, "
-                       f"best λ = {best:.3g}")}
+            "advice": (f"no transform needed: λ = 1 lies inside the {interval}" if holds_one
+                       else f"transform the response: λ = 1 lies outside the {interval}, "
+                            f"best λ = {best:.3g}")}

@@ -137,22 +137,25 @@ class RunQueue:
         return not self.record_external_many([(run_id, responses, curve)], engine_version)
 
     def record_external_many(self, results: list[tuple[int, dict, dict | None]],
-                             engine_version: str = "external") -> list[int]:
+                             engine_version: str = "external",
+                             dry_run: bool = False) -> list[int]:
         """Store results of several external runs in one transaction, all or nothing.
 
         Returns the ids of runs that could not take a result (not external, not
-        queued, or already done); when any is refused, nothing is written.
+        queued, or already done); when any is refused, nothing is written. A
+        ``dry_run`` makes the same writes and rolls them back: the refusals without
+        the results.
         """
         now = self.clock()
         refused: list[int] = []
         try:
-            self._record_external(results, engine_version, now, refused)
+            self._record_external(results, engine_version, now, refused, dry_run)
         except _Refused:
             pass
         return refused
 
     def _record_external(self, results, engine_version: str, now: float,
-                         refused: list[int]) -> None:
+                         refused: list[int], dry_run: bool) -> None:
         with self.db.write() as session:
             for run_id, responses, curve in results:
                 statement = (update(RunRow)
@@ -170,7 +173,7 @@ class RunQueue:
                                       curve=curve or {}, engine_version=engine_version,
                                       source="external", created_unix_s=now,
                                       version=next_result_version(session, run_id)))
-            if refused:
+            if refused or dry_run:
                 raise _Refused
 
     def fail(self, run_id: int, attempt: int, error: str, retryable: bool) -> str | None:

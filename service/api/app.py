@@ -37,6 +37,7 @@ from service.api.problems import (
     BodyLimit,
     JsonOnly,
     found,
+    known_query_parameters,
     problem,
     unavailable_reason,
 )
@@ -45,6 +46,7 @@ from service.api.runsheets import (
     XLSX_MEDIA_TYPE,
     response_names,
     sheet_rows,
+    with_sheet_urls,
     xlsx_bytes,
 )
 from service.api.schemas import (
@@ -103,17 +105,6 @@ def refuse_external_discrepancy(study: dict) -> None:
                                  "with dem_core, which an external study's model is not")])
 
 
-def with_sheet_urls(status: dict, api: str) -> dict:
-    """A campaign's status with, for each design awaiting results, where its run sheet is
-    downloaded (CSV and .xlsx) and where the filled sheet is uploaded."""
-    for waiting in status["awaiting_results"]:
-        design = f"{api}/designs/{waiting['design_id']}"
-        waiting |= {"sheet_url": f"{design}/runs?format=csv",
-                    "sheet_xlsx_url": f"{design}/runs?format=xlsx",
-                    "upload_url": f"{design}/results"}
-    return status
-
-
 def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     """The application; ``start_workers=False`` serves the API without executing runs."""
     database = Database(settings.database_url)
@@ -160,7 +151,8 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                   redoc_url=None, openapi_url=None)
     app.state.ready = False
     api = "/api/v1"
-    guard = [Depends(authorised)]
+    # every API operation: the token first, then no query parameter it does not declare
+    guard = [Depends(authorised), Depends(known_query_parameters)]
 
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     # the results upload reads CSV itself; the web pages read their forms
@@ -347,9 +339,11 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     @app.post(f"{api}/designs/{{design_id}}/results", dependencies=guard,
               openapi_extra={"requestBody": RESULTS_BODY})
     async def upload_results(design_id: Id, request: Request,
-                             responses: str | None = Query(None, max_length=2000)):
+                             responses: str | None = Query(None, max_length=2000),
+                             dry_run: bool = Query(False)):
         """The run sheet with responses filled in: CSV (comma, semicolon or tab) or .xlsx,
-        as the raw body or a multipart file. All or nothing."""
+        as the raw body or a multipart file. All or nothing; with ``dry_run`` the same
+        checks and answer, but nothing is stored."""
         kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
         if kind == "multipart/form-data":
             try:
@@ -365,7 +359,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         else:
             body = await request.body()
         return await asyncio.to_thread(store_upload, database, queue, design_id, body,
-                                       responses)
+                                       responses, dry_run)
 
     @app.post(f"{api}/runs/{{run_id}}/cancel", dependencies=guard)
     def cancel_run(run_id: Id):

@@ -36,7 +36,7 @@ from service.api.forms import (
     validated,
 )
 from service.api.problems import found, token_equals
-from service.api.runsheets import actual_header, response_names
+from service.api.runsheets import actual_header, response_names, with_sheet_urls
 from service.api.schemas import DesignIn, DesignOptimisationIn, StudyIn
 from service.api.session import COOKIE, session_value, signed_in
 from service.api.uploads import plan_upload, store_upload
@@ -47,6 +47,7 @@ from storage import campaigns, studies
 from storage.database import Database
 from storage.queue import RunQueue
 
+API = "/api/v1"  # where the pages' download links point, as the templates' do
 TEMPLATES = environment(Path(str(resources.files("service.api") / "templates")))
 
 
@@ -306,9 +307,8 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
     @router.get("/campaigns/{campaign_id}")
     def campaign_page(request: Request, campaign_id: int):
         require_login(request)
-        campaign = campaign_status(database, found(campaigns.get_campaign(database,
-                                                                          campaign_id),
-                                                   "campaign", campaign_id))
+        campaign = with_sheet_urls(campaign_status(database, found(
+            campaigns.get_campaign(database, campaign_id), "campaign", campaign_id)), API)
         study = studies.get_study(database, campaign["study_id"])
         return render("campaign.html.j2", request, campaign=campaign, study=study)
 

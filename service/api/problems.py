@@ -5,9 +5,11 @@ from __future__ import annotations
 import hmac
 import re
 
-from fastapi import HTTPException
+from fastapi import HTTPException, Request
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import OperationalError
+
+from doe.errors import DataError, Problem
 
 PROBLEM = "application/problem+json"
 RETRY_AFTER_S = 5
@@ -27,6 +29,29 @@ def found(item, what: str, ident: int):
     if item is None:
         raise HTTPException(404, f"{what} {ident} does not exist")
     return item
+
+
+def declared_query_names(dependant) -> set[str]:
+    """The query parameters a FastAPI route's dependant and its dependencies declare."""
+    names = {p.alias for p in dependant.query_params}
+    for sub in dependant.dependencies:
+        names |= declared_query_names(sub)
+    return names
+
+
+def known_query_parameters(request: Request) -> None:
+    """Refuse, naming it, a query parameter the matched route does not declare (a mistyped
+    ``?dry_rum=1`` would otherwise be ignored and the request carried out)."""
+    route = request.scope.get("route")
+    dependant = getattr(route, "dependant", None)
+    if dependant is None:
+        return
+    declared = declared_query_names(dependant)
+    unknown = sorted(set(request.query_params) - declared)
+    if unknown:
+        accepted = ", ".join(sorted(declared)) or "none"
+        raise DataError([Problem(None, name, f"unknown query parameter (this operation "
+                                             f"takes: {accepted})") for name in unknown])
 
 
 def token_equals(given: str, token: str) -> bool:

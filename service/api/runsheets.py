@@ -22,6 +22,7 @@ import io
 import math
 import re
 from dataclasses import dataclass
+from decimal import Decimal, InvalidOperation
 
 import openpyxl
 import pandas as pd
@@ -35,12 +36,26 @@ XLSX_MEDIA_TYPE = "application/vnd.openxmlformats-officedocument.spreadsheetml.s
 ZIP_MAGIC = b"PK\x03\x04"
 ACTUAL_REL_TOLERANCE = 1e-6
 CODED_ABS_TOLERANCE = 1e-6
+MIN_SIGNIFICANT_DIGITS = 6  # a factor value written with fewer must match to 1e-6
 RESULTS_BODY = {"required": True, "content": {
     "text/csv": {"schema": {"type": "string"}},
     XLSX_MEDIA_TYPE: {"schema": {"type": "string", "format": "binary"}},
     "multipart/form-data": {"schema": {"type": "object", "required": ["file"], "properties": {
         "file": {"type": "string", "format": "binary"}}}}}}
 _DECIMAL_COMMA = re.compile(r"^[+-]?\d+,\d*([eE][+-]?\d+)?$")
+
+
+def with_sheet_urls(status: dict, api: str) -> dict:
+    """A campaign's status with, for each design awaiting results, where its run sheet is
+    downloaded (CSV and .xlsx) and where the filled sheet is uploaded: to the API
+    (``upload_url``) and in the web app, on the design's page (``upload_page``)."""
+    for waiting in status["awaiting_results"]:
+        design = f"{api}/designs/{waiting['design_id']}"
+        waiting |= {"sheet_url": f"{design}/runs?format=csv",
+                    "sheet_xlsx_url": f"{design}/runs?format=xlsx",
+                    "upload_url": f"{design}/results",
+                    "upload_page": f"/designs/{waiting['design_id']}#upload"}
+    return status
 
 
 def expected_responses(design: dict, study: dict) -> list[str]:
@@ -183,22 +198,56 @@ def _number(cell, row: int, column: str, problems: list[Problem]) -> float | Non
     return value
 
 
-def _checked_columns(actual_columns: dict[str, str], coded_columns: dict[str, str]) -> dict:
-    """Each column checked against the stored run: how to read the run's value, and
-    whether a sheet's value agrees with it (actual values to a relative tolerance, coded
-    ones to an absolute one, orders and seeds exactly)."""
+def written_precision(cell) -> tuple[int, float] | None:
+    """How precisely a text cell wrote its number: its significant digits and half a unit
+    in its last written digit (``4.52318E+12``: 6 digits, 5e6). None for a cell that holds
+    a number itself (an .xlsx cell keeps every digit)."""
+    if not isinstance(cell, str):
+        return None
+    try:
+        written = Decimal(cell.strip())
+    except InvalidOperation:
+        return None
+    _, digits, exponent = written.as_tuple()
+    if not isinstance(exponent, int):
+        return None
+    significant = len("".join(map(str, digits)).lstrip("0")) or 1
+    return significant, 0.5 * 10.0**exponent
+
+
+def actual_value_problem(cell, value: float, stored: float, coded_agrees: bool) -> str | None:
+    """Why a factor's value in actual units does not match its run, or None when it does:
+    it agrees to a relative 1e-6, or it is the run's value rounded to the precision it was
+    written with (within half a unit in its last digit) and either has at least
+    ``MIN_SIGNIFICANT_DIGITS`` or the row's coded value of the same factor matches the run
+    (``coded_agrees``). A value beyond its own rounding contradicts the run, whatever the
+    coded column says."""
+    if math.isclose(value, stored, rel_tol=ACTUAL_REL_TOLERANCE):
+        return None
+    precision = written_precision(cell)
+    if precision is None or abs(value - stored) > precision[1]:
+        return f"{value!r} differs from the run's {stored!r}"
+    significant, _ = precision
+    if significant >= MIN_SIGNIFICANT_DIGITS or coded_agrees:
+        return None
+    return (f"{str(cell).strip()} is the run's {stored!r} rounded to {significant} "
+            f"significant digit{'s' * (significant > 1)}, too few to tell runs apart "
+            f"(at least {MIN_SIGNIFICANT_DIGITS} are needed, or the factor's coded column); "
+            "a spreadsheet saved as CSV rounds to what its cells show: upload the .xlsx "
+            "sheet, which keeps every digit, or widen the column's number format")
+
+
+def _checked_columns(coded_columns: dict[str, str]) -> dict:
+    """The columns checked exactly or to an absolute tolerance against the stored run (orders
+    and seeds exactly, coded values to ``CODED_ABS_TOLERANCE``): how to read the run's
+    value, and whether a sheet's value agrees with it."""
     def exact(a: float, b: float) -> bool:
         return a == b
-
-    def relative(a: float, b: float) -> bool:
-        return math.isclose(a, b, rel_tol=ACTUAL_REL_TOLERANCE)
 
     def absolute(a: float, b: float) -> bool:
         return abs(a - b) <= CODED_ABS_TOLERANCE
 
     checked = {c: (lambda run, c=c: run[c], exact) for c in ("run_order", "std_order", "seed")}
-    checked |= {c: (lambda run, n=n: run["actual"][n], relative)
-                for c, n in actual_columns.items()}
     checked |= {c: (lambda run, n=n: run["coded"][n], absolute)
                 for c, n in coded_columns.items()}
     return checked
@@ -230,7 +279,7 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
     if key is None or not filled_columns:
         raise DataError(problems)
     by_key = {r["id" if key == "run_id" else "run_order"]: r for r in runs}
-    checked = _checked_columns(actual_columns, coded_columns)
+    checked = _checked_columns(coded_columns)
     results, empty, seen = [], [], set()
     for i, row in enumerate(raw.to_dict("records"), start=1):
         ident = _number(row[key], i, key, problems)
@@ -243,6 +292,7 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
         if run["id"] in seen:
             problems.append(Problem(i, key, f"run {run['id']} appears twice"))
         seen.add(run["id"])
+        coded_agree = set()
         for column, (stored_of, agrees) in checked.items():
             if column in row:
                 value = _number(row[column], i, column, problems)
@@ -250,6 +300,15 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
                 if value is not None and not agrees(value, stored):
                     problems.append(Problem(i, column, f"run {run['id']}: {value!r} differs "
                                                        f"from the run's {stored!r}"))
+                elif value is not None and column in coded_columns:
+                    coded_agree.add(coded_columns[column])
+        for column, name in actual_columns.items():
+            if column in row:
+                value = _number(row[column], i, column, problems)
+                reason = None if value is None else actual_value_problem(
+                    row[column], value, run["actual"][name], name in coded_agree)
+                if reason:
+                    problems.append(Problem(i, column, f"run {run['id']}: {reason}"))
         values = {c: _number(row[c], i, c, problems) for c in filled_columns}
         given = {c: v for c, v in values.items() if v is not None}
         if not given:

@@ -53,18 +53,20 @@ def plan_upload(database: Database, design_id: int, body: bytes,
 
 
 def store_upload(database: Database, queue: RunQueue, design_id: int, body: bytes,
-                 declared: str | None) -> dict:
+                 declared: str | None, dry_run: bool = False) -> dict:
     """Store the new results of a filled sheet in one transaction; HTTP 409, with nothing
     stored, when it contradicts a stored result or a run takes no result. Returns the
-    design with the upload's counts."""
+    design with the upload's counts. A ``dry_run`` makes the same checks and gives the same
+    answer (``stored`` then counts what would be stored), but stores nothing."""
     plan = plan_upload(database, design_id, body, declared)
     if plan.changed:
         raise HTTPException(409, f"runs {plan.changed} already hold other results; correct "
                                  "a result with PUT /runs/{id}/result. Nothing was stored")
-    refused = queue.record_external_many([(i, values, None) for i, values in plan.new])
+    refused = queue.record_external_many([(i, values, None) for i, values in plan.new],
+                                         dry_run=dry_run)
     if refused:
         raise HTTPException(409, f"runs {refused} are not queued external runs; "
                                  "no result was stored")
     return {**studies.get_design(database, design_id),
             "upload": {"stored": len(plan.new), "unchanged": len(plan.unchanged),
-                       "empty": len(plan.empty)}}
+                       "empty": len(plan.empty), "dry_run": dry_run}}

@@ -11,7 +11,8 @@ DEFAULT_SIMULATOR = "service.runner.dem_simulator:simulate"
 
 
 def cmd_serve(args) -> int:
-    """``bondcal serve``: the REST API with the dispatcher and its worker pool."""
+    """``bondcal serve``: the web app and the REST API, with the dispatcher and its worker
+    pool."""
     import uvicorn
     from sqlalchemy.engine import make_url
 
@@ -58,7 +59,12 @@ def _int_env(name: str) -> int | None:
 
 def add_commands(sub) -> None:
     """Register ``serve`` on the ``bondcal`` parser."""
-    serve = sub.add_parser("serve", help="run the REST API and the worker pool")
+    serve = sub.add_parser(
+        "serve", help="run the web app, the REST API and the worker pool",
+        description="Serve the web app at http://HOST:PORT/ (studies, designs, run sheets, "
+                    "analyses, campaigns and reports in a browser), the REST API under "
+                    "/api/v1 (its reference at /docs) and the embedded worker pool that runs "
+                    "the designs' runs on dem_core (or on --scheduler's Dask cluster).")
     serve.add_argument("--host", default="127.0.0.1",
                        help="address to listen on (default 127.0.0.1; anything but an "
                             "address in 127.0.0.0/8, ::1 or the name localhost needs "

@@ -31,7 +31,10 @@ def test_a_squared_linear_response_asks_for_the_square_root():
     profile = box_cox_profile(exog, y)
     assert profile["best_lambda"] == pytest.approx(0.5, abs=0.05)
     assert profile["ci_low"] < 0.5 < profile["ci_high"] < 1.0
-    assert profile["advice"].startswith("transform")
+    assert profile["advice"] == (
+        f"transform the response: λ = 1 lies outside the 95 % interval of λ, "
+        f"{profile['ci_low']:.3g} to {profile['ci_high']:.3g}, "
+        f"best λ = {profile['best_lambda']:.3g}")
 
 
 def test_the_interval_ends_lie_on_montgomerys_limit():

@@ -70,7 +70,8 @@ def test_the_filled_csv_uploads_as_it_is(api, request, delimiter, decimal):
                         headers={"Content-Type": "text/csv"})
     assert uploaded.status_code == 200, uploaded.text
     assert uploaded.json()["counts"] == {"succeeded": 15}
-    assert uploaded.json()["upload"] == {"stored": 15, "unchanged": 0, "empty": 0}
+    assert uploaded.json()["upload"] == {"stored": 15, "unchanged": 0, "empty": 0,
+                                        "dry_run": False}
     assert all(value == 600.5 + run_id for run_id, value in stored(api, design).items())
     # the same file again changes nothing
     again = api.post(f"{API}/designs/{design['id']}/results", content=body)
@@ -93,7 +94,8 @@ def test_the_filled_xlsx_uploads_as_multipart_and_empty_rows_wait(api, request):
     uploaded = api.post(f"{API}/designs/{design['id']}/results",
                         files={"file": ("sheet.xlsx", out.getvalue())})
     assert uploaded.status_code == 200, uploaded.text
-    assert uploaded.json()["upload"] == {"stored": 5, "unchanged": 0, "empty": 10}
+    assert uploaded.json()["upload"] == {"stored": 5, "unchanged": 0, "empty": 10,
+                                        "dry_run": False}
     values = stored(api, design)
     assert {i for i, v in values.items() if v is not None} == set(filled)
     assert all(values[i] == 700.0 + i for i in filled)
@@ -205,3 +207,122 @@ def test_a_response_named_like_a_sheet_column_is_refused(api, request, name):
     assert refused.status_code == 422, refused.text
     assert refused.json()["errors"][0]["field"] == "responses"
     assert name in refused.json()["detail"]
+
+
+def test_a_dry_run_answers_as_the_upload_would_and_stores_nothing(api, request):
+    design = external_design(api, request)
+    url = f"{API}/designs/{design['id']}/results"
+    body = fill_csv(sheet(api, design).text, lambda run_id: 600.5 + run_id)
+    preview = api.post(url, params={"dry_run": "1"}, content=body)
+    assert preview.status_code == 200, preview.text
+    assert preview.json()["upload"] == {"stored": 15, "unchanged": 0, "empty": 0,
+                                        "dry_run": True}
+    assert set(stored(api, design).values()) == {None}
+    assert api.get(f"{API}/designs/{design['id']}").json()["counts"] == {"queued": 15}
+    assert api.post(url, content=body).json()["upload"]["stored"] == 15
+    # a dry run of a sheet that contradicts the stored results is refused as the upload is
+    changed = fill_csv(sheet(api, design).text, lambda run_id: 1.0)
+    refused = api.post(url, params={"dry_run": "true"}, content=changed)
+    assert refused.status_code == 409 and "already hold other results" in refused.text
+    assert all(value == 600.5 + run_id for run_id, value in stored(api, design).items())
+
+
+def test_an_unknown_query_parameter_is_refused_naming_it_and_nothing_is_stored(api, request):
+    design = external_design(api, request)
+    body = fill_csv(sheet(api, design).text, lambda run_id: 600.5 + run_id)
+    refused = api.post(f"{API}/designs/{design['id']}/results", params={"dry_rum": "1"},
+                       content=body)
+    assert refused.status_code == 422, refused.text
+    [error] = refused.json()["errors"]
+    assert error["field"] == "dry_rum" and "unknown query parameter" in error["message"]
+    assert "dry_run" in error["message"] and "responses" in error["message"]
+    assert set(stored(api, design).values()) == {None}
+    listing = api.get(f"{API}/studies", params={"limit": "5", "page": "2"})
+    assert listing.status_code == 422 and listing.json()["errors"][0]["field"] == "page"
+
+
+def excel_general(cell: str, width: int) -> str:
+    """A number as Excel's General format shows it in a column ``width`` characters wide,
+    which is what Excel writes when it saves the sheet as CSV: as it is if it fits, else
+    rounded to fit (scientific, ``4.52318E+12``, for a number too long either way)."""
+    value = float(cell)
+    integer = str(round(value))
+    if len(integer) <= width:
+        decimals = max(0, width - len(integer) - 1)
+        return f"{value:.{decimals}f}".rstrip("0").rstrip(".") if decimals else integer
+    for decimals in range(width, -1, -1):
+        mantissa, exponent = f"{value:.{decimals}E}".split("E")
+        mantissa = mantissa.rstrip("0").rstrip(".") if "." in mantissa else mantissa
+        text = f"{mantissa}E{exponent[0]}{int(exponent[1:]):02d}"
+        if len(text) <= width:
+            return text
+    raise ValueError(f"{cell} does not fit {width} characters")
+
+
+def saved_by_excel(text: str, width: int, coded: bool = True) -> str:
+    """The filled CSV sheet as Excel in a decimal-comma locale saves it: semicolons, each
+    factor shown as its General format shows it in a column ``width`` wide; without the
+    coded columns if ``coded`` is false."""
+    header, *rows = list(csv.reader(io.StringIO(text)))
+    keep = [j for j, name in enumerate(header) if coded or not name.endswith("(coded)")]
+    factors = {j for j, name in enumerate(header) if "[" in name}
+    out = io.StringIO()
+    writer = csv.writer(out, delimiter=";", lineterminator="\r\n")
+    writer.writerow([header[j] for j in keep])
+    for row in rows:
+        writer.writerow([(excel_general(row[j], width) if j in factors else row[j]
+                          ).replace(".", ",") for j in keep])
+    return out.getvalue()
+
+
+def test_excel_s_general_format_is_as_wide_as_its_column():
+    assert excel_general("4523175332918.399", 11) == "4.52318E+12"  # issue 35's example
+    assert excel_general("57123456789.25", 7) == "5.7E+10"
+    assert excel_general("188000000.0", 11) == "188000000"
+    assert excel_general("2800000.0", 11) == "2800000"
+
+
+def unround_design(api, request) -> dict:
+    """An external Box–Behnken design whose factor levels need 13 digits: A's centre is
+    issue 35's 4523175332918.399 N/m^3, B's 57123456789.25 N/m^3."""
+    factors = [{**STUDY["factors"][0], "low": 3.2e12, "high": 5846350665836.798},
+               {**STUDY["factors"][1], "low": 5.0e10, "high": 64246913578.5},
+               *STUDY["factors"][2:]]
+    study = api.post(f"{API}/studies", json={
+        **STUDY, "factors": factors, "name": request.node.name, "simulator": "external",
+        "measured": {"Fb_N": 600.0}}).json()
+    created = api.post(f"{API}/studies/{study['id']}/designs",
+                       json={"kind": "box-behnken", "factors": ["A", "B", "C"]})
+    assert created.status_code == 201, created.text
+    return created.json()
+
+
+def test_a_csv_saved_by_excel_with_six_digits_uploads_and_stores_the_run_s_values(api,
+                                                                                request):
+    design = unround_design(api, request)
+    filled = fill_csv(sheet(api, design).text, lambda run_id: 600.5 + run_id)
+    excel = saved_by_excel(filled, width=11, coded=False)
+    assert ";4,52318E+12;" in excel  # the centre lost its last 7 digits
+    uploaded = api.post(f"{API}/designs/{design['id']}/results", content=excel)
+    assert uploaded.status_code == 200, uploaded.text
+    assert uploaded.json()["upload"]["stored"] == 15
+    assert all(value == 600.5 + run_id for run_id, value in stored(api, design).items())
+
+
+def test_a_csv_rounded_to_two_digits_is_refused_saying_why_unless_its_coded_values_match(
+        api, request):
+    design = unround_design(api, request)
+    url = f"{API}/designs/{design['id']}/results"
+    filled = fill_csv(sheet(api, design).text, lambda run_id: 600.5 + run_id)
+    narrow = saved_by_excel(filled, width=7, coded=False)
+    assert ";5,7E+10;" in narrow
+    refused = api.post(url, content=narrow)
+    assert refused.status_code == 422, refused.text
+    messages = {e["message"] for e in refused.json()["errors"] if e["field"] == "B [N/m^3]"}
+    assert any("5.7E+10 is the run's 57123456789.25 rounded to 2 significant digits" in m
+               for m in messages), messages
+    assert all(".xlsx" in m for m in messages)
+    assert set(stored(api, design).values()) == {None}
+    with_coded = api.post(url, content=saved_by_excel(filled, width=7))
+    assert with_coded.status_code == 200, with_coded.text
+    assert all(value == 600.5 + run_id for run_id, value in stored(api, design).items())

@@ -56,3 +56,8 @@ def test_the_demos_help_says_what_it_runs_and_how_long_it_takes():
     text = " ".join(COMMANDS["demo"].format_help().split())
     assert "seed paper" in text and "campaign" in text
     assert re.search(r"about \d+ minutes", text), text
+
+
+def test_serve_s_help_names_the_web_app_and_where_it_is():
+    text = " ".join(COMMANDS["serve"].format_help().split())
+    assert "web app at http://HOST:PORT/" in text and "/api/v1" in text and "/docs" in text

@@ -53,7 +53,8 @@ def test_the_box_cox_plot_keeps_a_response_that_is_quadratic_in_the_factors(fitt
     output, figures = fitted
     profile = output["box_cox"]
     assert profile["best_lambda"] == pytest.approx(1.0, abs=0.02)
-    assert profile["advice"].startswith("none")
+    assert profile["advice"].startswith("no transform needed: λ = 1 lies inside the 95 % "
+                                        "interval of λ, ")
     curve = figures["box-cox"]["data"][0]
     assert curve["x"] == profile["lambda"] and curve["y"] == profile["ln_residual_ss"]
     marked = {t["name"].split()[0] + " " + t["name"].split()[1]: t["x"][0]

@@ -1,0 +1,95 @@
+"""The web app's campaign page at every state a campaign passes through (running, waiting
+for an external study's sheets, failed, succeeded), reached through the web app's own
+links from the studies list, in process with a pool of one stand-in worker."""
+
+import re
+
+import pytest
+
+from tests.service.inprocess import app_client
+from tests.service.workflows.test_calibration import CAMPAIGN, STUDY, SURFACE, wait_campaign
+
+API = "/api/v1"
+CENSORING = "tests.service.standin:censoring_surface"  # fails the campaign at its ascent
+
+
+def links(page: str) -> list[str]:
+    """The page's link targets, in order."""
+    return re.findall(r'href="([^"#]*(?:#[^"]*)?)"', page)
+
+
+def campaign_page(client, study_id: int, campaign_id: int) -> str:
+    """The campaign's page, followed from the studies list through the study's page."""
+    studies = client.get("/")
+    assert studies.status_code == 200, studies.text
+    assert f"/studies/{study_id}" in links(studies.text)
+    study = client.get(f"/studies/{study_id}")
+    assert study.status_code == 200, study.text
+    assert f"/campaigns/{campaign_id}" in links(study.text)
+    page = client.get(f"/campaigns/{campaign_id}")
+    assert page.status_code == 200, page.text
+    return page.text
+
+
+def state_of(page: str) -> str:
+    return re.search(r'<dd id="state">([^<]*)</dd>', page)[1]
+
+
+@pytest.fixture(scope="module")
+def censoring(tmp_path_factory):
+    with app_client(tmp_path_factory.mktemp("censoring"), CENSORING, workers=1,
+                    standin_delay_s=0.0) as client:
+        yield client
+
+
+def test_a_waiting_external_campaign_lists_each_sheet_with_its_links(censoring):
+    client = censoring
+    study = client.post(f"{API}/studies", json={**STUDY, "name": "external stem",
+                                                "simulator": "external"}).json()
+    created = client.post(f"{API}/studies/{study['id']}/campaigns", json=CAMPAIGN).json()
+    waiting = wait_campaign(client, created["id"], lambda c: c["state"] == "awaiting_results")
+    [sheet] = waiting["awaiting_results"]
+    page = campaign_page(client, study["id"], created["id"])
+    assert state_of(page) == "awaiting_results"
+    assert "Waiting for your results" in page
+    targets = links(page)
+    design = f"/designs/{sheet['design_id']}"
+    csv_link, xlsx_link = f"{API}{design}/runs?format=csv", f"{API}{design}/runs?format=xlsx"
+    assert {csv_link, xlsx_link, f"{design}#upload"} <= set(targets)
+    csv = client.get(csv_link)
+    assert csv.status_code == 200 and csv.text.startswith("run_id,")
+    assert len(csv.text.strip().splitlines()) == 1 + sheet["runs_waiting"]
+    assert client.get(xlsx_link).content.startswith(b"PK\x03\x04")
+    upload = client.get(design)
+    assert upload.status_code == 200
+    assert f'action="{design}/upload"' in upload.text and 'id="upload"' in upload.text
+
+
+def test_a_campaign_s_page_while_it_runs_and_once_it_failed(censoring):
+    client = censoring
+    study = client.post(f"{API}/studies", json=STUDY).json()
+    created = client.post(f"{API}/studies/{study['id']}/campaigns", json=CAMPAIGN).json()
+    running = campaign_page(client, study["id"], created["id"])
+    assert state_of(running) in ("running", "failed")
+    failed = wait_campaign(client, created["id"], lambda c: c["state"] != "running")
+    assert failed["state"] == "failed", failed
+    page = campaign_page(client, study["id"], created["id"])
+    assert state_of(page) == "failed"
+    error = re.search(r'<dd class="error">([^<]*)</dd>', page)[1]
+    assert "did not fail within the travel" in error
+    assert "Waiting for your results" not in page
+
+
+def test_a_succeeded_campaign_s_page_links_its_report(tmp_path):
+    with app_client(tmp_path, SURFACE, workers=1, standin_delay_s=0.0) as client:
+        study = client.post(f"{API}/studies", json=STUDY).json()
+        created = client.post(f"{API}/studies/{study['id']}/campaigns", json=CAMPAIGN).json()
+        done = wait_campaign(client, created["id"], lambda c: c["state"] != "running")
+        assert done["state"] == "succeeded", done["error"]
+        page = campaign_page(client, study["id"], created["id"])
+        report = client.get(f"{API}/campaigns/{created['id']}/report?format=html")
+        for stage, ids in done["designs"].items():
+            assert all(f"/designs/{d}" in links(page) for d in ids), stage
+    assert state_of(page) == "succeeded"
+    assert f"{API}/campaigns/{created['id']}/report?format=html" in links(page)
+    assert report.status_code == 200 and "<html" in report.text
