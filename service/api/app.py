@@ -27,6 +27,7 @@ from doe.analysis import analyze_table
 from doe.coding import Factor
 from doe.dataset import numeric_table, split_columns
 from doe.errors import DataError, DoeError, Problem
+from service.api import API_PREFIX
 from service.api.analyses import analyse_design, optimise_design
 from service.api.assets import mount_assets, swagger_page
 from service.api.creation import create_design, create_study
@@ -150,7 +151,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     app = FastAPI(title="bondcal", version="0.1.0", lifespan=lifespan, docs_url=None,
                   redoc_url=None, openapi_url=None)
     app.state.ready = False
-    api = "/api/v1"
+    api = API_PREFIX
     # every API operation: the token first, then no query parameter it does not declare
     guard = [Depends(authorised), Depends(known_query_parameters)]
 
@@ -199,7 +200,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                        headers={"Retry-After": str(RETRY_AFTER_S)})
 
     def campaign_view(campaign: dict) -> dict:
-        return with_sheet_urls(campaign_status(database, campaign), api)
+        return with_sheet_urls(campaign_status(database, campaign))
 
     @app.get("/health")
     def health():
@@ -501,7 +502,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         """The campaign report: JSON, self-contained HTML, or one of its tables as CSV."""
         found(campaigns.get_campaign(database, campaign_id), "campaign", campaign_id)
         content = campaign_report(database, campaign_id)
-        with_sheet_urls(content["campaign"], api)
+        with_sheet_urls(content["campaign"])
         if format == "json":
             return content
         if format == "html":

@@ -47,7 +47,6 @@ from storage import campaigns, studies
 from storage.database import Database
 from storage.queue import RunQueue
 
-API = "/api/v1"  # where the pages' download links point, as the templates' do
 TEMPLATES = environment(Path(str(resources.files("service.api") / "templates")))
 
 
@@ -308,7 +307,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
     def campaign_page(request: Request, campaign_id: int):
         require_login(request)
         campaign = with_sheet_urls(campaign_status(database, found(
-            campaigns.get_campaign(database, campaign_id), "campaign", campaign_id)), API)
+            campaigns.get_campaign(database, campaign_id), "campaign", campaign_id)))
         study = studies.get_study(database, campaign["study_id"])
         return render("campaign.html.j2", request, campaign=campaign, study=study)
 

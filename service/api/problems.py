@@ -42,11 +42,7 @@ def declared_query_names(dependant) -> set[str]:
 def known_query_parameters(request: Request) -> None:
     """Refuse, naming it, a query parameter the matched route does not declare (a mistyped
     ``?dry_rum=1`` would otherwise be ignored and the request carried out)."""
-    route = request.scope.get("route")
-    dependant = getattr(route, "dependant", None)
-    if dependant is None:
-        return
-    declared = declared_query_names(dependant)
+    declared = declared_query_names(request.scope["route"].dependant)
     unknown = sorted(set(request.query_params) - declared)
     if unknown:
         accepted = ", ".join(sorted(declared)) or "none"

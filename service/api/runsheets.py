@@ -30,6 +30,7 @@ from openpyxl.cell.cell import ILLEGAL_CHARACTERS_RE
 
 from doe.errors import DataError, Problem
 from doe.tables import parse_csv_text
+from service.api import API_PREFIX
 
 ID_COLUMNS = ("run_id", "run_order", "std_order", "seed", "state")
 XLSX_MEDIA_TYPE = "application/vnd.openxmlformats-officedocument.spreadsheetml.sheet"
@@ -45,12 +46,12 @@ RESULTS_BODY = {"required": True, "content": {
 _DECIMAL_COMMA = re.compile(r"^[+-]?\d+,\d*([eE][+-]?\d+)?$")
 
 
-def with_sheet_urls(status: dict, api: str) -> dict:
+def with_sheet_urls(status: dict) -> dict:
     """A campaign's status with, for each design awaiting results, where its run sheet is
     downloaded (CSV and .xlsx) and where the filled sheet is uploaded: to the API
     (``upload_url``) and in the web app, on the design's page (``upload_page``)."""
     for waiting in status["awaiting_results"]:
-        design = f"{api}/designs/{waiting['design_id']}"
+        design = f"{API_PREFIX}/designs/{waiting['design_id']}"
         waiting |= {"sheet_url": f"{design}/runs?format=csv",
                     "sheet_xlsx_url": f"{design}/runs?format=xlsx",
                     "upload_url": f"{design}/results",

@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterator
 
 import httpx
 
-API = "/api/v1"
+from service.api import API_PREFIX as API
 
 
 class ClientError(Exception):

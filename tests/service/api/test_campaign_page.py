@@ -15,7 +15,7 @@ CENSORING = "tests.service.standin:censoring_surface"  # fails the campaign at i
 
 def links(page: str) -> list[str]:
     """The page's link targets, in order."""
-    return re.findall(r'href="([^"#]*(?:#[^"]*)?)"', page)
+    return re.findall(r'href="([^"]*)"', page)
 
 
 def campaign_page(client, study_id: int, campaign_id: int) -> str:
