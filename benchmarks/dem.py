@@ -5,27 +5,42 @@ dem_core's figures are those of ``bondcal bench dem`` (:func:`dem_core.bench.run
 ``peers`` holds each installed peer's figures on the same problems, measured in the same
 run (:func:`benchmarks.peers.run_peers`), and the printout gives bondcal's ratio to each.
 ``corrected_optimum`` is issue 33's goal run: the paper campaign's corrected optimum at
-λ = 2.26 (:func:`benchmarks.inertia_scaling.corrected_optimum_spec`) to failure, on 1 and
-2 threads, plain and with the automatic rotational inertia factor (one run each).
+λ = 2.26 (:func:`benchmarks.inertia_scaling.corrected_optimum_spec`) to failure on packing
+0, on 1 and 2 threads, plain and with the automatic rotational inertia factor, and then as
+a campaign's run: with that factor, given the T₁ and suggested speed of a pilot run on
+packing 1 (as a campaign's runs are given its timing run's), so that it ramps its loading
+up (:mod:`dem_core.run_control`); one run each.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 
 from benchmarks.inertia_scaling import corrected_optimum_spec
 from benchmarks.peers import run_peers
 from dem_core.bench import describe_run, paper_run, print_bench, run_bench
+from dem_core.simulate import run_simulation
 
 INERTIA = {"plain": 1.0, "automatic inertia factor": None}
 
 
 def corrected_optimum_runs() -> dict:
-    """The corrected optimum's paper-resolution run on packing 0, by inertia and threads."""
-    return {f"{label}, {threads} thread(s)": paper_run(
+    """The corrected optimum's paper-resolution run on packing 0, by inertia and threads,
+    and ramped after a pilot run on packing 1."""
+    runs = {f"{label}, {threads} thread(s)": paper_run(
         threads, corrected_optimum_spec("paper", 0, threads, scale))
         for label, scale in INERTIA.items() for threads in (1, 2)}
+    pilot = run_simulation(corrected_optimum_spec("paper", 1, 1, None))
+    control = pilot.diagnostics["quasi_static"]
+    for threads in (1, 2):
+        spec = corrected_optimum_spec("paper", 0, threads, None)
+        rig = dataclasses.replace(spec.rig, first_speed_m_s=control["suggested_speed_m_s"],
+                                  first_period_s=control["lowest_period_s"])
+        runs[f"automatic inertia factor, ramped after a pilot on packing 1, {threads} "
+             f"thread(s)"] = paper_run(threads, dataclasses.replace(spec, rig=rig))
+    return runs
 
 
 def print_ratios(result: dict) -> None:

@@ -94,14 +94,16 @@ def paper_run(threads: int, spec=None) -> dict:
             "failed": result.failure["failed"], "mode": result.failure["mode"],
             "peak_force_n": result.responses["peak_force_n"],
             "quasi_static": d["quasi_static"]["met"],
-            "attempts": d["quasi_static"]["attempts"]}
+            "attempts": d["quasi_static"]["attempts"],
+            "ramp_periods": d["quasi_static"]["ramp_periods"]}
 
 
 def describe_run(label: str, run: dict) -> str:
     """One line on a :func:`paper_run` record."""
     return (f"{label}: {run['wall_s']:.1f} s, {run['steps']} steps of "
-            f"{run['time_step_s']:.3g} s (rotational inertia × {run['inertia_scale']:g}), "
-            f"peak {run['peak_force_n']:.1f} N, {run['mode']}, quasi-static "
+            f"{run['time_step_s']:.3g} s (rotational inertia × {run['inertia_scale']:g})"
+            + (f", ramped over {run['ramp_periods']:.2f} T1" if run["ramp_periods"] else "")
+            + f", peak {run['peak_force_n']:.1f} N, {run['mode']}, quasi-static "
             f"{'met' if run['quasi_static'] else 'NOT met'} in {run['attempts']} attempt(s)")
 
 

@@ -26,11 +26,18 @@ MIN_SPAN_TO_DEPTH = 4.0
 
 @dataclass(frozen=True)
 class RigSpec:
-    """A rig and its loading (SI units)."""
+    """A rig and its loading (SI units).
+
+    ``loading_speed_m_s`` None is automatic (:mod:`dem_core.run_control`): the first try
+    at ``first_speed_m_s``, ramped up from rest over 2.5 × ``first_period_s`` where a prior
+    T₁ is given. A given speed is reached by a linear ramp over ``ramp_s`` (0: at once).
+    """
 
     kind: str = "three-point-bending"
     loading_speed_m_s: float | None = None
     first_speed_m_s: float | None = None
+    first_period_s: float | None = None
+    ramp_s: float = 0.0
     max_displacement_m: float | None = None
     stop_after_peak_m: float = 0.0005
     failure_drop_fraction: float = 0.5
@@ -48,7 +55,8 @@ class RigSpec:
         below MIN_SPAN_TO_DEPTH specimen depths is a crushing test, not a bending one)."""
         if self.kind not in RIGS:
             raise InvalidSpecError("rig.kind", f"unknown rig {self.kind!r}; one of {RIGS}")
-        for name in ("loading_speed_m_s", "first_speed_m_s", "max_displacement_m"):
+        for name in ("loading_speed_m_s", "first_speed_m_s", "first_period_s",
+                     "max_displacement_m"):
             value = getattr(self, name)
             if value is not None and not value > 0:
                 raise InvalidSpecError(f"rig.{name}", f"must be > 0 (or automatic), got {value}")
@@ -56,6 +64,8 @@ class RigSpec:
                      "shear_gap_m"):
             if not getattr(self, name) > 0:
                 raise InvalidSpecError(f"rig.{name}", f"must be > 0, got {getattr(self, name)}")
+        if not self.ramp_s >= 0:
+            raise InvalidSpecError("rig.ramp_s", f"must be ≥ 0, got {self.ramp_s}")
         if self.stop_after_peak_m < 0:
             raise InvalidSpecError("rig.stop_after_peak_m", "must be ≥ 0")
         if not 0 < self.failure_drop_fraction < 1:
@@ -86,6 +96,13 @@ class Probe:
         if self.source == "wall":
             return float(wall_forces[self.index] @ -self.direction)
         return float(grip_forces[self.index] @ -self.direction)
+
+    def set_speed(self, scene: Scene, speed_m_s: float) -> None:
+        """Move the rig's loading wall or grip at ``speed_m_s`` along its direction."""
+        if self.source == "wall":
+            scene.set_wall_velocity(self.index, speed_m_s * self.direction)
+        else:
+            scene.set_grip_motion(self.index, speed_m_s * self.direction)
 
 
 def mount(scene: Scene, rig: RigSpec, positions_m: np.ndarray, radii_m: np.ndarray,

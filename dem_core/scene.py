@@ -279,6 +279,13 @@ class Scene:
         self.group_velocity_m_s[group] = velocity_m_s
         self.group_angular_velocity_rad_s[group] = angular_velocity_rad_s
 
+    def set_wall_velocity(self, wall: int, velocity_m_s) -> None:
+        """Change a wall's velocity (for prescribed paths, set between steps)."""
+        if self._prepared:
+            self.wall_velocity_m_s[wall] = velocity_m_s
+        else:
+            self._walls[wall].velocity = np.asarray(velocity_m_s, float).copy()
+
     def apply_force(self, indices, force_n) -> None:
         """A constant external force on each of the given (free) particles."""
         for index in np.asarray(indices, int).reshape(-1):

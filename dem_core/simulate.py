@@ -1,16 +1,16 @@
 """The one entry point the service calls: a run specification in, a result out.
 
 ``run_simulation(spec, progress)`` builds the specimen (cached), forms its bonds, mounts the
-rig touching it, loads it at constant speed (chosen and checked by the quasi-static run
-control of :mod:`dem_core.run_control`, and rerun slower if needed) until it fails or
-reaches its travel, and returns plain, picklable data: the responses (``peak_force_n``,
-``displacement_at_peak_m``, ``initial_stiffness_n_per_m``, ``failed`` and, for a failed
-run, ``work_to_failure_j``), the failure's mode and place (:mod:`dem_core.failure`), the
-force–displacement curve, broken bonds by pair type over time, and diagnostics (time step
-and its limit, steps, travel limit, wall time (without the warm-up), the kernels' one-off
-warm-up (see :func:`warm_up`), bond updates per second, the kinetic-to-work ratio, T₁ and
-the run control's verdict, λ per pair, local damping, density and rotational inertia
-scaling).
+rig touching it, loads it (at constant speed, or ramped up to it from rest; chosen and
+checked by the quasi-static run control of :mod:`dem_core.run_control`, and rerun slower if
+needed) until it fails or reaches its travel, and returns plain, picklable data: the
+responses (``peak_force_n``, ``displacement_at_peak_m``, ``initial_stiffness_n_per_m``,
+``failed`` and, for a failed run, ``work_to_failure_j``), the failure's mode and place
+(:mod:`dem_core.failure`), the force–displacement curve, broken bonds by pair type over
+time, and diagnostics (time step and its limit, steps, travel limit, wall time (without
+the warm-up), the kernels' one-off warm-up (see :func:`warm_up`), bond updates per second,
+the kinetic-to-work ratio, the ramp, T₁ and the run control's verdict, λ per pair, local
+damping, density and rotational inertia scaling).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from dem_core.rigs import RigSpec, mount
 from dem_core.scene import ContactLaw, Material, Scene
 from dem_core.specimen import CORE, SKIN, SpecimenSpec, specimen
 
-ENGINE_VERSION = "dem_core-2"
+ENGINE_VERSION = "dem_core-3"
 # The seed paper's densities; its particle moduli are not printed, so 100 MPa is assumed
 # (they matter only where spheres physically overlap).
 CORE_MATERIAL = Material("core", 1e8, 0.3, 984.69)
@@ -205,9 +205,10 @@ def run_simulation(spec: RunSpec, progress: Callable[[float], None] | None = Non
     started = time.perf_counter()
     automatic = spec.rig.loading_speed_m_s is None
     if not automatic:
-        speed = spec.rig.loading_speed_m_s
+        speed, ramp_s = spec.rig.loading_speed_m_s, spec.rig.ramp_s
     else:
         speed = spec.rig.first_speed_m_s or run_control.FIRST_SPEED_M_S[spec.rig.kind]
+        ramp_s = run_control.ramp_for_s(spec.rig.first_period_s)
     attempts, reported = 0, [0.0]
 
     def monotone(fraction: float) -> None:
@@ -218,15 +219,16 @@ def run_simulation(spec: RunSpec, progress: Callable[[float], None] | None = Non
 
     while True:
         attempts += 1
-        result = _load(spec, speed, monotone)
+        result = _load(spec, speed, ramp_s, monotone)
         diagnostics = result.diagnostics
         outcome = run_control.assess(speed, automatic,
                                      result.responses["displacement_at_peak_m"],
                                      diagnostics["lowest_period_s"],
-                                     diagnostics["kinetic_to_work_ratio"], attempts)
+                                     diagnostics["kinetic_to_work_ratio"], attempts, ramp_s)
         if outcome.met or not automatic or not result.failure["failed"] or attempts == 3:
             break
         speed = run_control.slower_speed_m_s(outcome)
+        ramp_s = run_control.ramp_for_s(outcome.lowest_period_s)
     diagnostics["quasi_static"] = outcome.as_dict()
     diagnostics["wall_s"] = time.perf_counter() - started
     diagnostics["warmup_s"] += compiled_s
@@ -245,15 +247,17 @@ def travel_m(spec: RunSpec) -> float:
             "shear": 0.5 * spec.specimen.diameter_m}[rig.kind]
 
 
-def _load(spec: RunSpec, speed_m_s: float, progress) -> RunResult:
-    """One loading of a fresh scene at ``speed_m_s`` (see :func:`run_simulation`)."""
-    rig = dataclasses.replace(spec.rig, loading_speed_m_s=speed_m_s)
+def _load(spec: RunSpec, speed_m_s: float, ramp_s: float, progress) -> RunResult:
+    """One loading of a fresh scene at ``speed_m_s``, reached by a linear ramp over
+    ``ramp_s`` (see :func:`run_simulation`)."""
+    rig = dataclasses.replace(spec.rig, loading_speed_m_s=speed_m_s, ramp_s=ramp_s)
     spec = dataclasses.replace(spec, rig=rig)
     scene, probe, info = build_scene(spec)
     dt = scene.prepare(spec.time_step_s)
     travel_limit = travel_m(spec)
-    total_steps = math.ceil(travel_limit / speed_m_s / dt)
+    total_steps = math.ceil(run_control.time_to_travel_s(travel_limit, speed_m_s, ramp_s) / dt)
     chunk = max(1, total_steps // rig.samples)
+    loading = _Loading(scene, probe, speed_m_s, round(ramp_s / dt))
     curve = {"displacement_m": [], "force_n": [], "kinetic_energy_j": [], "work_j": [],
              **{f"broken_{pair}": [] for pair in PAIRS}}
     peak, peak_at = 0.0, 0.0
@@ -263,12 +267,12 @@ def _load(spec: RunSpec, speed_m_s: float, progress) -> RunResult:
     while scene.step < total_steps:
         scene.reset_sums()
         chunk_started = time.perf_counter()
-        scene.run(min(chunk, total_steps - scene.step))
+        loading.run(min(chunk, total_steps - scene.step))
         if len(chunk_s) < 2:
             chunk_s.append(time.perf_counter() - chunk_started)
         walls, grips = scene.mean_forces()
         force = probe.force_n(walls, grips)
-        travel = scene.step * dt * speed_m_s
+        travel = loading.travel_m
         curve["displacement_m"].append(travel)
         curve["force_n"].append(force)
         curve["kinetic_energy_j"].append(scene.kinetic_energy_j(free_only=True))
@@ -304,6 +308,7 @@ def _load(spec: RunSpec, speed_m_s: float, progress) -> RunResult:
         "time_step_limit_s": scene.time_step_limit_s,
         "time_step_limited_by": scene.time_step_mode,
         "travel_limit_m": travel_limit,
+        "ramp_s": ramp_s,
         "warmup_s": max(0.0, chunk_s[0] - chunk_s[-1]),
         "bond_updates_per_s": scene.n_bonds * scene.step / max(stepping_s, 1e-9),
         "kinetic_to_work_ratio": (curve["kinetic_energy_j"][reference] / work
@@ -323,6 +328,36 @@ def _load(spec: RunSpec, speed_m_s: float, progress) -> RunResult:
     responses["failed"] = 1.0 if has_failed else 0.0
     return RunResult(responses, _broken_by_pair(scene), diagnostics, curve,
                      outcome.as_dict())
+
+
+class _Loading:
+    """The rig's loading: its speed rising from 0 to ``speed_m_s`` over ``ramp_steps``
+    steps in RAMP_LEVELS equal stairs (each at the ramp's speed at its middle), then
+    constant; ``travel_m`` is the distance moved so far."""
+
+    RAMP_LEVELS = 64
+
+    def __init__(self, scene: Scene, probe, speed_m_s: float, ramp_steps: int):
+        self.scene, self.probe, self.speed_m_s = scene, probe, speed_m_s
+        self.ramp_steps = ramp_steps
+        self.stair_steps = max(1, math.ceil(ramp_steps / self.RAMP_LEVELS))
+        self.travel_m = 0.0
+
+    def run(self, n_steps: int) -> None:
+        """Advance ``n_steps`` steps, changing the speed at each stair."""
+        while n_steps > 0:
+            step = self.scene.step
+            if step < self.ramp_steps:
+                stair = step // self.stair_steps
+                steps = min(n_steps, (stair + 1) * self.stair_steps - step)
+                speed = self.speed_m_s * min(1.0, (stair + 0.5) * self.stair_steps
+                                             / self.ramp_steps)
+            else:
+                steps, speed = n_steps, self.speed_m_s
+            self.probe.set_speed(self.scene, speed)
+            self.scene.run(steps)
+            self.travel_m += speed * steps * self.scene.time_step_s
+            n_steps -= steps
 
 
 def _before_failure(curve: dict) -> int:

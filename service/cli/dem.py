@@ -59,7 +59,9 @@ def cmd_simulate(args) -> int:
           f"({d['bond_updates_per_s']:.3g} bond-updates/s)")
     print(f"loading {control['loading_speed_m_s']:.3g} m/s "
           f"({'automatic' if control['automatic'] else 'given'}, attempt "
-          f"{control['attempts']}): peak {control['periods_to_peak']:.3g} periods of "
+          f"{control['attempts']}"
+          + (f", ramped over {control['ramp_periods']:.3g} T1" if control['ramp_s'] else "")
+          + f"): peak {control['periods_to_peak']:.3g} periods of "
           f"T1 = {control['lowest_period_s'] * 1e3:.3g} ms in, kinetic/work "
           f"{control['kinetic_to_work_ratio']:.2g}; quasi-static criterion "
           f"{'met' if control['met'] else 'NOT met'} ({control['criterion']})")

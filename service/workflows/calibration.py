@@ -323,7 +323,7 @@ def finish_timing(study: dict, settings: dict, runs_by_design: dict[int, list[di
         warmup_s = max(warmup_s, warmup)
         per_fidelity[str(designs[design_id]["parameters"]["fidelity"])] = {
             "run_wall_s": float(run["finished_unix_s"] - run["started_unix_s"]) - warmup,
-            "first_speed_m_s": pilot_speed_m_s(run),
+            **pilot_rig(run),
             "centre_response": float(run["responses"][settings["response"]]),
             "centre_failed": failed(run)}
     design = plackett_burman(settings["factors"], settings["screening"]["n_runs"])
@@ -358,23 +358,29 @@ def stage_target(study: dict, settings: dict, campaign: dict, stage: str) -> flo
     return settings["target"] * own["centre_response"] / verified["centre_response"]
 
 
-def pilot_speed_m_s(run: dict) -> float | None:
-    """The first speed for the campaign's automatic run control: the one the timing run's
-    simulator suggests for the next run like it (None when it suggests none)."""
+def pilot_rig(run: dict) -> dict:
+    """The first speed and T₁ for the campaign's automatic run control: the speed the
+    timing run's simulator suggests for the next run like it, which that run reaches by a
+    ramp over the timing run's T₁ (``first_speed_m_s`` and ``first_period_s``; None for
+    each when the run suggests none)."""
     control = ((run.get("curve") or {}).get("diagnostics") or {}).get("quasi_static") or {}
-    speed = control.get("suggested_speed_m_s")
-    return float(speed) if speed and failed(run) else None
+    speed, period = control.get("suggested_speed_m_s"), control.get("lowest_period_s")
+    if not (speed and period and failed(run)):
+        return {"first_speed_m_s": None, "first_period_s": None}
+    return {"first_speed_m_s": float(speed), "first_period_s": float(period)}
 
 
-def _with_pilot_speed(designs: list[DesignSpec], campaign: dict) -> list[DesignSpec]:
-    """Give the designs without rig overrides the first speed of the timing run at their
-    resolution."""
+def _with_pilot_rig(designs: list[DesignSpec], campaign: dict) -> list[DesignSpec]:
+    """Give the designs without rig overrides the first speed and T₁ of the timing run at
+    their resolution."""
     timing = (campaign.get("outputs") or {}).get("timing") or {}
     for design in designs:
         pilot = (timing.get("by_fidelity") or {}).get(str(design.parameters["fidelity"]), {})
         overrides = design.parameters.setdefault("study_overrides", {})
         if pilot.get("first_speed_m_s") and "rig" not in overrides:
-            overrides["rig"] = {"first_speed_m_s": pilot["first_speed_m_s"]}
+            overrides["rig"] = {name: pilot[name] for name in ("first_speed_m_s",
+                                                               "first_period_s")
+                                if pilot.get(name)}
     return designs
 
 
@@ -923,8 +929,8 @@ class Calibration:
         if stage == "timing":
             return start_timing(study, settings)
         if stage == "screening":
-            return _with_pilot_speed(start_screening(study, settings), campaign)
-        return _with_pilot_speed({"ascent": start_ascent, "box-behnken": start_box_behnken,
+            return _with_pilot_rig(start_screening(study, settings), campaign)
+        return _with_pilot_rig({"ascent": start_ascent, "box-behnken": start_box_behnken,
                                   "verification": start_verification}[stage](
             study, settings, campaign), campaign)
 
@@ -942,7 +948,7 @@ class Calibration:
             outcome = {"screening": finish_screening, "ascent": finish_ascent,
                        "box-behnken": finish_box_behnken}[stage](study, settings, runs,
                                                                  campaign)
-        _with_pilot_speed(outcome.more_designs, campaign)
+        _with_pilot_rig(outcome.more_designs, campaign)
         return outcome
 
 

@@ -13,7 +13,12 @@ import pytest
 from dem_core import InvalidSpecError
 from dem_core.failure import FLEXURE
 from dem_core.rigs import RIGS
-from dem_core.run_control import KINETIC_RATIO_LIMIT, MIN_PERIODS
+from dem_core.run_control import (
+    KINETIC_RATIO_LIMIT,
+    MIN_PERIODS,
+    MIN_PERIODS_AFTER_RAMP,
+    RAMP_PERIODS,
+)
 from dem_core.simulate import responses_of, run_simulation, spec_for
 from dem_core.specimen import specimen
 from tests.conftest import ROOT
@@ -53,7 +58,11 @@ def test_each_rig_fails_in_its_own_mode_under_the_quasi_static_criterion(results
     assert result.failure["failed"] and result.failure["mode"] == MODES[rig]
     control = result.diagnostics["quasi_static"]
     assert control["automatic"] and control["met"]
-    assert control["periods_to_peak"] >= MIN_PERIODS
+    if control["ramped"]:  # a rerun, ramped over the first attempt's T₁
+        assert control["attempts"] > 1
+        assert control["periods_to_peak"] - control["ramp_periods"] >= MIN_PERIODS_AFTER_RAMP
+    else:
+        assert control["periods_to_peak"] >= MIN_PERIODS
     assert control["kinetic_to_work_ratio"] <= KINETIC_RATIO_LIMIT
 
 
@@ -102,6 +111,37 @@ def test_a_too_fast_automatic_run_is_rerun_slower_until_quasi_static():
     control = run_simulation(fast).diagnostics["quasi_static"]
     assert control["attempts"] == 2 and control["met"]
     assert control["loading_speed_m_s"] < 2.0 / 1.5
+    # the rerun ramps up over RAMP_PERIODS of the first attempt's T₁, which, read off a
+    # too-fast loading, is a little longer than the rerun's own (2.79 of them, measured)
+    assert control["ramped"] and control["ramp_periods"] == pytest.approx(RAMP_PERIODS,
+                                                                          rel=0.2)
+
+
+@pytest.mark.slow
+def test_a_run_with_a_known_period_ramps_up_and_measures_what_a_constant_speed_one_does(
+        results):
+    """Given the T₁ and suggested speed of a run like it, a bending run ramps its indenter
+    up over 2.5 T₁, meets the criterion at the first try in fewer steps, and measures the
+    same peak, displacement at peak and stiffness as the automatic constant-speed run."""
+    plain = results["three-point-bending"]
+    pilot = plain.diagnostics["quasi_static"]
+    spec = spec_for("three-point-bending", "coarse", threads=1)
+    rig = dataclasses.replace(spec.rig, first_speed_m_s=pilot["suggested_speed_m_s"],
+                              first_period_s=pilot["lowest_period_s"])
+    ramped = run_simulation(dataclasses.replace(spec, rig=rig))
+    control = ramped.diagnostics["quasi_static"]
+    assert control["attempts"] == 1 and control["met"] and control["ramped"]
+    assert ramped.diagnostics["ramp_s"] == pytest.approx(RAMP_PERIODS
+                                                         * pilot["lowest_period_s"])
+    assert ramped.diagnostics["steps"] < 0.9 * plain.diagnostics["steps"]
+    # the indenter's travel per sample grows during the ramp, then stays constant
+    steps = np.diff(ramped.curve["displacement_m"])
+    assert np.all(np.diff(steps[:6]) > 0) and steps[5] > 2 * steps[0]
+    assert steps[-1] == pytest.approx(steps[-2], rel=1e-9)
+    for response in ("peak_force_n", "displacement_at_peak_m", "initial_stiffness_n_per_m"):
+        assert ramped.responses[response] == pytest.approx(plain.responses[response],
+                                                           rel=0.02)
+    assert ramped.failure["mode"] == plain.failure["mode"]
 
 
 @pytest.mark.slow

@@ -46,6 +46,7 @@ def simulate(request: SimulationRequest, progress) -> SimulationOutput:
 PAPER_RESOLUTION_OFFSET = 1.05
 FAST_RATIO_SLOPE = 0.1
 SUGGESTED_SPEED_M_S = 0.5
+LOWEST_PERIOD_S = 0.001
 
 
 def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
@@ -57,7 +58,8 @@ def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
     the whole response is 5 % higher (a resolution offset for multi-fidelity campaigns); at
     ``fast`` it is (1 + 0.1·a) times the default's, so that the ratio between ``fast`` and
     ``paper`` moves across the space, as a DEM's does. Like dem_core, it suggests a
-    loading speed for the next run (0.5 m/s), which a campaign takes as its pilot speed.
+    loading speed for the next run (0.5 m/s) and reports a T₁ (1 ms), which a campaign
+    takes as its pilot speed and period.
     """
     time.sleep(float(os.environ.get("BONDCAL_STANDIN_DELAY_S", "0.05")))
     progress(1.0)
@@ -72,7 +74,8 @@ def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
                             curve={"displacement_m": [0.0, 0.001, 0.002],
                                    "force_n": [0.0, force, 0.3 * force],
                                    "diagnostics": {"quasi_static": {
-                                       "suggested_speed_m_s": SUGGESTED_SPEED_M_S}}})
+                                       "suggested_speed_m_s": SUGGESTED_SPEED_M_S,
+                                       "lowest_period_s": LOWEST_PERIOD_S}}})
 
 
 def discrepancy_surface(request: SimulationRequest, progress) -> SimulationOutput:

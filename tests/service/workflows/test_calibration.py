@@ -20,6 +20,7 @@ from tests.service.inprocess import app_client, as_client
 from tests.service.server import start_server
 from tests.service.standin import (
     FAST_RATIO_SLOPE,
+    LOWEST_PERIOD_S,
     PAPER_RESOLUTION_OFFSET,
     SUGGESTED_SPEED_M_S,
 )
@@ -215,11 +216,12 @@ def test_a_surface_at_another_resolution_is_corrected_where_it_is_used(service):
     assert error < 2.0 and error < abs(correction["summary"]["relative_error_percent"]) / 3
     assert verification["verdict"]["verified"] and verification["verdict"]["reasons"] == []
     assert outputs["timing"]["runs_expected"]["verification"] == 2 + 2 + 2
-    # the probe and the verification both run at the timing run's pilot speed
-    speeds = [client.get(f"{API}/designs/{d}").json()["parameters"]
-              ["study_overrides"]["rig"]["first_speed_m_s"]
-              for d in campaign["designs"]["verification"]]
-    assert speeds == [SUGGESTED_SPEED_M_S, SUGGESTED_SPEED_M_S]
+    # the probe and the verification both run at the timing run's pilot speed, ramped
+    # over its T₁
+    rigs = [client.get(f"{API}/designs/{d}").json()["parameters"]["study_overrides"]["rig"]
+            for d in campaign["designs"]["verification"]]
+    assert rigs == [{"first_speed_m_s": SUGGESTED_SPEED_M_S,
+                     "first_period_s": LOWEST_PERIOD_S}] * 2
     html = client.get(f"{API}/campaigns/{campaign['id']}/report",
                       params={"format": "html"}).text
     assert "Correction between resolutions" in html and "<b>Verified</b>" in html
