@@ -102,8 +102,9 @@ def design_runs(db: Database, design_id: int) -> list[dict]:
             .where(RunRow.design_id == design_id).order_by(RunRow.run_order)).all()
         return [{"id": run.id, "std_order": run.std_order, "run_order": run.run_order,
                  "state": run.state, "attempt": run.attempt, "coded": run.coded,
-                 "actual": run.actual, "seed": run.seed, "progress": run.progress,
-                 "last_error": run.last_error, "responses": responses,
+                 "actual": run.actual, "seed": run.seed, "external": run.external,
+                 "progress": run.progress, "last_error": run.last_error,
+                 "responses": responses,
                  "result_version": version, "started_unix_s": run.started_unix_s,
                  "finished_unix_s": run.finished_unix_s}
                 for run, responses, version in rows]

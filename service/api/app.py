@@ -44,6 +44,7 @@ from service.api.problems import (
 )
 from service.api.runsheets import (
     RESULTS_BODY,
+    SEED_NOTE,
     XLSX_MEDIA_TYPE,
     response_names,
     sheet_rows,
@@ -282,7 +283,8 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         name = f"design-{design_id}-runs"
         if format == "csv":
             return csv_download(rows, f"{name}.csv")
-        return file_download(xlsx_bytes(rows, name), XLSX_MEDIA_TYPE, f"{name}.xlsx")
+        return file_download(xlsx_bytes(rows, name, {"seed": SEED_NOTE}), XLSX_MEDIA_TYPE,
+                             f"{name}.xlsx")
 
     @app.post(f"{api}/designs/{{design_id}}/cancel", dependencies=guard)
     def cancel_design(design_id: Id):

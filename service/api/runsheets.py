@@ -27,12 +27,17 @@ from decimal import Decimal, InvalidOperation
 import openpyxl
 import pandas as pd
 from openpyxl.cell.cell import ILLEGAL_CHARACTERS_RE
+from openpyxl.comments import Comment
 
 from doe.errors import DataError, Problem
 from doe.tables import parse_csv_text
 from service.api import API_PREFIX
 
 ID_COLUMNS = ("run_id", "run_order", "std_order", "seed", "state")
+SEED_NOTE = ("the run's packing: the seed of the random arrangement of the specimen's "
+             "spheres, as an EDEM particle factory's seed. Runs with the same seed share "
+             "a packing; a new seed is a new specimen, so the scatter between seeds is "
+             "the scatter between real specimens (the verification needs 8 of them)")
 XLSX_MEDIA_TYPE = "application/vnd.openxmlformats-officedocument.spreadsheetml.sheet"
 ZIP_MAGIC = b"PK\x03\x04"
 ACTUAL_REL_TOLERANCE = 1e-6
@@ -112,9 +117,10 @@ def sheet_rows(design: dict, study: dict, runs: list[dict], responses: list[str]
     return rows
 
 
-def xlsx_bytes(rows: list[list], title: str) -> bytes:
-    """The rows as a one-sheet ``.xlsx`` workbook (numbers stay numbers). A text cell with
-    a control character, which the format cannot hold, is refused naming its column."""
+def xlsx_bytes(rows: list[list], title: str, notes: dict[str, str] | None = None) -> bytes:
+    """The rows as a one-sheet ``.xlsx`` workbook (numbers stay numbers), with ``notes``
+    as comments on the header cells they name. A text cell with a control character,
+    which the format cannot hold, is refused naming its column."""
     bad = sorted({str(rows[0][j]) for row in rows for j, cell in enumerate(row)
                   if isinstance(cell, str) and ILLEGAL_CHARACTERS_RE.search(cell)})
     if bad:
@@ -125,6 +131,9 @@ def xlsx_bytes(rows: list[list], title: str) -> bytes:
     sheet.title = title[:31]
     for row in rows:
         sheet.append(row)
+    for cell in sheet[1]:
+        if cell.value in (notes or {}):
+            cell.comment = Comment(notes[cell.value], "bondcal")
     out = io.BytesIO()
     book.save(out)
     return out.getvalue()

@@ -33,12 +33,16 @@ def factor_legend(study: dict, names: list[str], levels: list[dict] | None = Non
                   ) -> list[dict]:
     """The factors ``names`` with their units and levels (``levels``, a design's own
     region, over the study's), each with the Design-Expert letter of its place in the
-    study, so that a factor has one letter on every page."""
+    study, so that a factor has one letter on every page. A design factor that is not
+    the study's (a discrepancy workflow's effect parameter) goes by its name and is
+    shown in coded units (``coded_only``)."""
     letters = dict(zip([f["name"] for f in study["factors"]],
                        default_factor_names(len(study["factors"])), strict=True))
-    by_name = {f["name"]: f for f in study["factors"]}
+    known = {f["name"]: {**f, "coded_only": False} for f in study["factors"]}
+    outside = {"unit": None, "low": None, "high": None, "scale": None, "coded_only": True}
     region = {level["name"]: level for level in levels or []}
-    return [{**by_name[name], **region.get(name, {}), "letter": letters[name]}
+    return [{**known.get(name, {"name": name, **outside}), **region.get(name, {}),
+             "letter": letters.get(name, name)}
             for name in names]
 
 

@@ -2,8 +2,11 @@
 for an external study's sheets, failed, succeeded), reached through the web app's own
 links from the studies list, in process with a pool of one stand-in worker."""
 
+import html
+import io
 import re
 
+import openpyxl
 import pytest
 
 from tests.service.inprocess import app_client
@@ -35,6 +38,12 @@ def state_of(page: str) -> str:
     return re.search(r'<dd id="state">([^<]*)</dd>', page)[1]
 
 
+def place_of(page: str) -> str:
+    """The design page's note on its campaign, as text on one line."""
+    note = re.search(r'<p class="note" id="campaign-place">(.*?)</p>', page, re.S)[1]
+    return " ".join(html.unescape(re.sub(r"<[^>]+>", "", note)).split())
+
+
 @pytest.fixture(scope="module")
 def censoring(tmp_path_factory):
     with app_client(tmp_path_factory.mktemp("censoring"), CENSORING, workers=1,
@@ -59,10 +68,21 @@ def test_a_waiting_external_campaign_lists_each_sheet_with_its_links(censoring):
     csv = client.get(csv_link)
     assert csv.status_code == 200 and csv.text.startswith("run_id,")
     assert len(csv.text.strip().splitlines()) == 1 + sheet["runs_waiting"]
-    assert client.get(xlsx_link).content.startswith(b"PK\x03\x04")
+    xlsx = client.get(xlsx_link).content
+    assert xlsx.startswith(b"PK\x03\x04")
+    header = openpyxl.load_workbook(io.BytesIO(xlsx)).active[1]
+    seed = next(cell for cell in header if cell.value == "seed")
+    assert "packing" in seed.comment.text and "EDEM" in seed.comment.text
     upload = client.get(design)
     assert upload.status_code == 200
     assert f'action="{design}/upload"' in upload.text and 'id="upload"' in upload.text
+    assert f'href="/campaigns/{created["id"]}"' in upload.text
+    assert place_of(upload.text) == (
+        f"Part of campaign {created['id']} (calibration: screening → ascent → box-behnken → "
+        "verification), stage screening. Next: ascent, which the campaign starts once this "
+        "stage's runs are done and analysed. The campaign is now at stage screening.")
+    assert '<p id="seed-note">Seed: the run&#39;s packing' in upload.text
+    assert "EDEM particle factory" in upload.text
 
 
 def test_a_campaign_s_page_while_it_runs_and_once_it_failed(censoring):
@@ -88,8 +108,21 @@ def test_a_succeeded_campaign_s_page_links_its_report(tmp_path):
         assert done["state"] == "succeeded", done["error"]
         page = campaign_page(client, study["id"], created["id"])
         report = client.get(f"{API}/campaigns/{created['id']}/report?format=html")
+        places = {}
         for stage, ids in done["designs"].items():
             assert all(f"/designs/{d}" in links(page) for d in ids), stage
+            places[stage] = {d: client.get(f"/designs/{d}").text for d in ids}
     assert state_of(page) == "succeeded"
     assert f"{API}/campaigns/{created['id']}/report?format=html" in links(page)
     assert report.status_code == 200 and "<html" in report.text
+    in_order = sorted(done["designs"], key=lambda stage: min(done["designs"][stage]))
+    assert in_order == ["timing", "screening", "ascent", "box-behnken", "verification"]
+    for stage, following in zip(in_order, [*in_order[1:], None], strict=True):
+        for design, text in places[stage].items():
+            assert 'id="campaign-place"' in text, (stage, design, text)
+            place = place_of(text)
+            assert f"({' → '.join(in_order)}), stage {stage}." in place.replace(
+                "calibration: ", ""), place
+            assert (f"Next: {following}, which" in place if following
+                    else "It is the campaign's last stage" in place), place
+            assert place.endswith("The campaign has succeeded."), place

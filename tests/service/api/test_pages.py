@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from service.api.pages import path_steps, stage_kind
 from service.api.session import COOKIE
 from tests.service.api.contract import API, AUTH, TOKEN, fresh_client, post_standin_results
 from tests.service.browser import (
@@ -285,6 +286,59 @@ def test_a_paths_best_step_is_numbered_as_its_table(guarded):
     assert f'id="best-step">Best step: {expected} (steps numbered from 1)' in page.text
     rows = re.findall(r"<tr><td class=\"num\">(\d+)</td>", page.text.split('id="steps"')[1])
     assert rows == [str(i) for i in range(1, len(runs) + 1)]
+
+
+def test_a_paths_page_numbers_each_runs_step_from_the_paths_start(guarded):
+    """A 5-step path of B with a negative effect goes from B's high level to its low one
+    in equal steps; the design page's Step column gives each run its step on it."""
+    study = create(guarded, "/studies", {**STUDY, "name": "stepped stem",
+                                         "simulator": "external"})
+    design = create(guarded, f"/studies/{study['id']}/designs",
+                    {"kind": "steepest-ascent", "factors": ["B"], "effects": {"B": -1.0},
+                     "n_steps": 5})
+    runs = {r["id"]: r for r in guarded.get(f"{API}/designs/{design['id']}/runs",
+                                            headers=AUTH).json()["items"]}
+    page = logged_in(guarded).get(f"/designs/{design['id']}")
+    assert "<th>Step</th>" in page.text and 'id="campaign-place"' not in page.text
+    rows = re.findall(r'<tr data-run="(\d+)">(?:<td class="num">\d+</td>){3}'
+                      r'<td class="num">(\d+)</td>', page.text)
+    assert len(rows) == 5
+    for run_id, step in rows:
+        assert runs[int(run_id)]["coded"]["B"] == pytest.approx(1.0 - (int(step) - 1) * 0.5)
+
+
+def test_a_campaigns_path_extension_numbers_its_steps_after_the_path_so_far():
+    """An extension of a campaign's path (its steps 6 and 7, on 2 packings each) is
+    numbered on from the path's start, replicates alike."""
+    design = {"kind": "steepest-ascent", "parameters": {"path_indices": [5, 6]}}
+    runs = [{"id": 10 + i, "std_order": i + 1, "coded": {"A": c, "B": -c}}
+            for i, c in enumerate([1.5, 1.5, 2.0, 2.0])]
+    assert path_steps(design, runs) == {10: 6, 11: 6, 12: 7, 13: 7}
+    assert path_steps({"kind": "box-behnken", "parameters": {}}, runs) == {}
+
+
+@pytest.mark.parametrize(("label", "kind"), [("box-behnken", "box-behnken"),
+                                             ("calibration-2", "calibration"),
+                                             ("verification", "verification")])
+def test_a_repeated_stages_number_is_not_part_of_its_kind(label, kind):
+    assert stage_kind(label) == kind
+
+
+def test_an_external_designs_waiting_runs_read_awaiting_results(guarded):
+    """Runs an external design waits for read "awaiting results" on its page and on its
+    study's, not "queued"; once uploaded they read "succeeded"."""
+    study = create(guarded, "/studies", {**STUDY, "name": "waiting stem",
+                                         "simulator": "external"})
+    design = create(guarded, f"/studies/{study['id']}/designs",
+                    {"kind": "box-behnken", "factors": ["A", "B", "C"]})
+    client = logged_in(guarded)
+    page = client.get(f"/designs/{design['id']}").text
+    assert '<span id="counts">awaiting results: 15</span>' in page
+    assert page.count("<td>awaiting results</td>") == 15 and "queued" not in page
+    assert "<td>awaiting results: 15</td>" in client.get(f"/studies/{study['id']}").text
+    post_standin_results(guarded, design["id"], headers=AUTH)
+    page = client.get(f"/designs/{design['id']}").text
+    assert page.count("<td>succeeded</td>") == 15 and "awaiting results" not in page
 
 
 @pytest.mark.parametrize("path", ["/designs/999999", f"{API}/designs/999999/report",

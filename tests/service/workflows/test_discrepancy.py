@@ -123,6 +123,15 @@ def test_a_hidden_moisture_effect_is_named_calibrated_and_the_gap_shrinks(servic
                     params={"format": "csv", "table": "gap"}).text
     assert gap.splitlines()[0] == "condition,feature,residual_before,residual_after,residual_se"
     assert len(gap.splitlines()) == 1 + 4 * len(CONDITIONS)
+    verification = campaign["designs"]["verification"][0]
+    design = httpx.get(f"{base}/designs/{verification}")
+    assert design.status_code == 200, design.text
+    assert ("(discrepancy: signatures → calibration → <strong>verification</strong>),\n"
+            "  stage verification. It is the campaign&#39;s last stage") in design.text
+    # the effect parameter is no factor of the study: shown by its name, in coded units
+    assert ">moisture.softening_per_percent (coded)</th>" in design.text
+    report = httpx.get(f"{base}/api/v1/designs/{verification}/report")
+    assert report.status_code == 200 and "moisture.softening_per_percent (coded)" in report.text
 
 
 def test_measurements_that_agree_with_the_model_are_a_null_finding(api, runner):
