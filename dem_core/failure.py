@@ -34,6 +34,8 @@ UNDER_INDENTER = "crushing under the indenter"
 AT_SUPPORT = "crushing at a support"
 SHEAR = "shear"
 RIG_MODES = {"tension": "tension", "compression": "crushing", "shear": "shear"}
+MODES = tuple(dict.fromkeys((FLEXURE, UNDER_INDENTER, AT_SUPPORT, SHEAR, *RIG_MODES.values(),
+                             NONE)))
 ORIGIN_SHARE = 0.25
 ORIGIN_MIN = 3
 

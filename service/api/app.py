@@ -42,6 +42,7 @@ from service.api.problems import (
     problem,
     unavailable_reason,
 )
+from service.api.results import correct_run_result, withdraw_run_result
 from service.api.runsheets import (
     RESULTS_BODY,
     SEED_NOTE,
@@ -70,8 +71,10 @@ from service.workflows.calibration import (
     Calibration,
     campaign_settings,
     campaign_status,
+    failure_mode,
     first_stage,
     simulated_externally,
+    with_failure_mode,
 )
 from service.workflows.discrepancy import Discrepancy, discrepancy_settings
 from service.workflows.driver import WorkflowDriver
@@ -279,7 +282,9 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         if format == "json":
             return {"items": runs}
         study = studies.get_study(database, design["study_id"])
-        rows = sheet_rows(design, study, runs, response_names(design, study, responses))
+        modes = {r["id"]: failure_mode(r) for r in studies.run_results(database, design_id)
+                 } if design["external"] else None
+        rows = sheet_rows(design, study, runs, response_names(design, study, responses), modes)
         name = f"design-{design_id}-runs"
         if format == "csv":
             return csv_download(rows, f"{name}.csv")
@@ -302,7 +307,9 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
             raise HTTPException(409, f"run {run_id} is {run['state']}"
                                      + ("" if run["external"] else " and not external")
                                      + "; it takes no posted result")
-        if not queue.record_external(run_id, body.responses, body.curve, body.engine_version):
+        if not queue.record_external(run_id, body.responses,
+                                     with_failure_mode(body.curve, body.failure_mode),
+                                     body.engine_version):
             raise HTTPException(409, f"run {run_id} took another result first; this one was "
                                      "not stored")
         return studies.get_run(database, run_id)
@@ -310,14 +317,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     @app.put(f"{api}/runs/{{run_id}}/result", dependencies=guard)
     def replace_result(run_id: Id, body: ResultCorrectionIn):
         """Replace an external run's result; the old version is kept in its history."""
-        found(studies.get_run(database, run_id), "run", run_id)
-        try:
-            corrections.replace_result(database, run_id, body.responses, body.curve,
-                                       body.engine_version,
-                                       corrections.Change(body.changed_by, body.reason))
-        except corrections.CorrectionRefused as err:
-            raise HTTPException(409, str(err)) from err
-        return studies.get_run(database, run_id)
+        return correct_run_result(database, run_id, body)
 
     @app.delete(f"{api}/runs/{{run_id}}/result", dependencies=guard)
     def withdraw_result(run_id: Id,
@@ -325,13 +325,7 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
                         reason: str | None = Query(None, max_length=2000)):
         """Withdraw an external run's result (kept in its history); the run is queued for
         a new one."""
-        found(studies.get_run(database, run_id), "run", run_id)
-        try:
-            corrections.withdraw_result(database, run_id,
-                                        corrections.Change(changed_by, reason))
-        except corrections.CorrectionRefused as err:
-            raise HTTPException(409, str(err)) from err
-        return studies.get_run(database, run_id)
+        return withdraw_run_result(database, run_id, changed_by, reason)
 
     @app.get(f"{api}/runs/{{run_id}}/result/history", dependencies=guard)
     def result_history(run_id: Id):

@@ -13,11 +13,13 @@ import base64
 import binascii
 from importlib import resources
 from pathlib import Path
+from typing import Literal
 from urllib.parse import quote, urlsplit
 
 from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse
 
+from dem_core.failure import MODES as FAILURE_MODES
 from doe.analysis import MODELS
 from doe.errors import DataError, DoeError
 from service.api.analyses import analyse_design, optimise_design
@@ -36,15 +38,16 @@ from service.api.forms import (
     validated,
 )
 from service.api.problems import found, token_equals
+from service.api.results import correct_run_result, withdraw_run_result
 from service.api.runsheets import SEED_NOTE, actual_header, response_names, with_sheet_urls
-from service.api.schemas import DesignIn, DesignOptimisationIn, StudyIn
+from service.api.schemas import DesignIn, DesignOptimisationIn, ResultCorrectionIn, StudyIn
 from service.api.session import COOKIE, session_value, signed_in
-from service.api.uploads import plan_upload, store_upload
+from service.api.uploads import conflicts, plan_upload, store_upload
 from service.reports.analysis_view import factor_legend, settings_rows, stored_view
 from service.reports.templating import environment
 from service.workflows import calibration, discrepancy
-from service.workflows.calibration import campaign_status
-from storage import campaigns, studies
+from service.workflows.calibration import campaign_status, failure_mode
+from storage import campaigns, corrections, studies
 from storage.database import Database
 from storage.queue import RunQueue
 
@@ -265,6 +268,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
                           problems=err.problems, sheet_name=sheet.filename, sheet_b64="",
                           **context)
         return render("upload.html.j2", request, plan=plan, problems=[],
+                      conflicts=conflicts(plan) if plan.changed else "",
                       sheet_name=sheet.filename,
                       sheet_b64=base64.b64encode(body).decode(), **context)
 
@@ -349,6 +353,84 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
                 errors["goal"] = message_of(err)
         return render("analysis.html.j2", request, status_code=422, errors=errors, form=form,
                       **analysis_context(analysis_id))
+
+    def run_context(run_id: int) -> dict:
+        run = found(studies.get_run(database, run_id), "run", run_id)
+        design = studies.get_design(database, run["design_id"])
+        return {"run": run, "design": design,
+                "study": studies.get_study(database, design["study_id"]),
+                "mode": failure_mode(run["result"]) if run["result"] else None,
+                "history": corrections.result_history(database, run_id),
+                "modes": list(FAILURE_MODES)}
+
+    def run_form(context: dict) -> dict:
+        """The correction form as the stored result fills it."""
+        result = context["run"]["result"] or {"responses": {}}
+        return {**{f"response-{k}": f"{v!r}" for k, v in result["responses"].items()},
+                "failure_mode": context["mode"] or ""}
+
+    @router.get("/runs/{run_id}")
+    def run_page(request: Request, run_id: int,
+                 changed: Literal["corrected", "withdrawn"] | None = None):
+        """A run: its factors, its result with the earlier versions, and, for an external
+        run with a result, the forms that correct or withdraw it."""
+        require_login(request)
+        context = run_context(run_id)
+        return render("run.html.j2", request, errors={}, form=run_form(context), refused=None,
+                      changed=changed, **context)
+
+    @router.post("/runs/{run_id}/correct")
+    async def correct_form(request: Request, run_id: int):
+        """Replace the run's result through the API's validation and code."""
+        require_login(request)
+        same_origin(request)
+        context = run_context(run_id)
+        form = {k: v for k, v in (await request.form()).items() if isinstance(v, str)}
+        errors: dict[str, str] = {}
+        names = list((context["run"]["result"] or {"responses": {}})["responses"])
+        responses = {n: number_field(form.get(f"response-{n}", ""), f"response-{n}", errors)
+                     for n in names}
+        body = {"responses": {n: v for n, v in responses.items() if v is not None},
+                "failure_mode": form.get("failure_mode") or None,
+                "changed_by": form.get("changed_by", "").strip(),
+                "reason": form.get("reason", "").strip() or None}
+        fields = ("changed_by", "failure_mode", "reason", *(f"response-{n}" for n in names))
+        valid, errors = validated(ResultCorrectionIn, body, errors,
+                                  lambda e: field_errors(e, fields))
+        refused = None
+        if valid is not None and not errors:
+            try:
+                correct_run_result(database, run_id, valid)
+                return RedirectResponse(f"/runs/{run_id}?changed=corrected", status_code=303)
+            except HTTPException as err:
+                if err.status_code != 409:
+                    raise
+                refused = message_of(err)
+        return render("run.html.j2", request, status_code=409 if refused else 422,
+                      errors=errors, form=form, refused=refused, changed=None, **context)
+
+    @router.post("/runs/{run_id}/withdraw")
+    def withdraw_form(request: Request, run_id: int,
+                      changed_by: str = Form("", alias="withdraw-changed_by"),
+                      reason: str = Form("", alias="withdraw-reason")):
+        """Withdraw the run's result through the API's code; the run waits for a new one."""
+        require_login(request)
+        same_origin(request)
+        context = run_context(run_id)
+        form = {**run_form(context), "withdraw-changed_by": changed_by,
+                "withdraw-reason": reason}
+        if not changed_by.strip():
+            return render("run.html.j2", request, status_code=422, refused=None, changed=None,
+                          errors={"withdraw-changed_by": "who withdraws the result: required"},
+                          form=form, **context)
+        try:
+            withdraw_run_result(database, run_id, changed_by.strip(), reason.strip() or None)
+        except HTTPException as err:
+            if err.status_code != 409:
+                raise
+            return render("run.html.j2", request, status_code=409, errors={}, form=form,
+                          refused=message_of(err), changed=None, **context)
+        return RedirectResponse(f"/runs/{run_id}?changed=withdrawn", status_code=303)
 
     @router.get("/campaigns/{campaign_id}")
     def campaign_page(request: Request, campaign_id: int):

@@ -3,15 +3,18 @@
 One row per run: ``run_id``, ``run_order``, ``std_order``, ``seed`` and ``state``; every
 factor in actual units with its unit in the header (``A [N/m^3]``); every design factor
 in coded units (``A (coded)``); and a column per expected response, empty until a result
-is stored. The sheet is written as CSV (formula-safe, :mod:`service.reports.spreadsheet`)
+is stored; an external design's sheet ends with a ``failure_mode`` column. The sheet is
+written as CSV (formula-safe, :mod:`service.reports.spreadsheet`)
 or as ``.xlsx`` (openpyxl).
 
 An upload is the same sheet with responses filled in, as a raw body or a multipart file,
 CSV (comma, semicolon or tab; a decimal comma with semicolons, where a comma cannot be a
 thousands separator) or ``.xlsx``. Its
 columns are recognised by name: the id and state columns, the factors (actual or coded:
-each value is checked against the stored run), and the responses; any other column is
-refused unless declared as a response. Rows whose responses are all empty are runs still
+each value is checked against the stored run), the responses and, on an external
+design's sheet, ``failure_mode`` (how the specimen failed, one of dem_core's modes, which
+the verification's verdict counts); any other column is refused unless declared as a
+response. Rows whose responses are all empty are runs still
 to do and are left alone.
 """
 
@@ -29,11 +32,13 @@ import pandas as pd
 from openpyxl.cell.cell import ILLEGAL_CHARACTERS_RE
 from openpyxl.comments import Comment
 
+from dem_core.failure import MODES as FAILURE_MODES
 from doe.errors import DataError, Problem
 from doe.tables import parse_csv_text
 from service.api import API_PREFIX
 
 ID_COLUMNS = ("run_id", "run_order", "std_order", "seed", "state")
+FAILURE_MODE_COLUMN = "failure_mode"  # an external sheet's text column, after the responses
 SEED_NOTE = ("the run's packing: the seed of the random arrangement of the specimen's "
              "spheres, as an EDEM particle factory's seed. Runs with the same seed share "
              "a packing; a new seed is a new specimen, so the scatter between seeds is "
@@ -82,13 +87,28 @@ def response_names(design: dict, study: dict, declared: str | None) -> list[str]
     extra = [n.strip() for n in (declared or "").split(",") if n.strip()]
     names += [n for n in extra if n not in names]
     units = {f["name"]: f.get("unit") for f in study["factors"]}
-    taken = {*ID_COLUMNS, *units, *(actual_header(n, u) for n, u in units.items()),
+    taken = {*ID_COLUMNS, FAILURE_MODE_COLUMN, *units,
+             *(actual_header(n, u) for n, u in units.items()),
              *(coded_header(n) for n in design["factors"])}
     clashes = [n for n in names if n in taken]
     if clashes:
         raise DataError([Problem(None, "responses", f"{', '.join(clashes)}: already a column "
                                                     "of the run sheet, not a response")])
     return names
+
+
+def run_name(run: dict) -> str:
+    """A run as the user knows it: its run order (the page's and the sheet's Run), with
+    its id (the sheet's run_id and the API's) beside it."""
+    return f"run {run['run_order']} (id {run['id']})"
+
+
+def runs_named(runs: list[dict]) -> str:
+    """Several runs as :func:`run_name` names one: ``runs 3, 5 (ids 17, 19)``."""
+    if len(runs) == 1:
+        return run_name(runs[0])
+    return (f"runs {', '.join(str(r['run_order']) for r in runs)} "
+            f"(ids {', '.join(str(r['id']) for r in runs)})")
 
 
 def actual_header(name: str, unit: str | None) -> str:
@@ -101,19 +121,23 @@ def coded_header(name: str) -> str:
     return f"{name} (coded)"
 
 
-def sheet_rows(design: dict, study: dict, runs: list[dict], responses: list[str]
-               ) -> list[list]:
-    """The header and one row per run (responses as stored, else empty)."""
+def sheet_rows(design: dict, study: dict, runs: list[dict], responses: list[str],
+               modes: dict[int, str | None] | None = None) -> list[list]:
+    """The header and one row per run (responses as stored, else empty); an external
+    design's sheet ends with the ``failure_mode`` column, its stored ``modes`` by run id,
+    for the user to say how each specimen failed."""
     units = {f["name"]: f.get("unit") for f in study["factors"]}
     factors = list(runs[0]["actual"]) if runs else list(design["factors"])
     coded = list(design["factors"])
+    mode_column = [FAILURE_MODE_COLUMN] if design.get("external") else []
     rows: list[list] = [[*ID_COLUMNS, *[actual_header(n, units.get(n)) for n in factors],
-                         *[coded_header(n) for n in coded], *responses]]
+                         *[coded_header(n) for n in coded], *responses, *mode_column]]
     for run in runs:
         stored = run.get("responses") or {}
+        mode = [(modes or {}).get(run["id"]) or ""] if mode_column else []
         rows.append([run["id"], run["run_order"], run["std_order"], run["seed"], run["state"],
                      *[run["actual"][n] for n in factors], *[run["coded"][n] for n in coded],
-                     *[stored.get(r, "") for r in responses]])
+                     *[stored.get(r, "") for r in responses], *mode])
     return rows
 
 
@@ -188,6 +212,20 @@ class SheetResults:
 
     results: list[tuple[int, dict[str, float]]]
     empty_run_ids: list[int]
+    modes: dict[int, str]
+
+
+def _failure_mode(cell, row: int, problems: list[Problem]) -> str | None:
+    """A ``failure_mode`` cell as one of dem_core's modes (in any case), None if empty."""
+    text = "" if cell is None else " ".join(str(cell).split())
+    if not text:
+        return None
+    known = {m.casefold(): m for m in FAILURE_MODES}
+    if text.casefold() not in known:
+        problems.append(Problem(row, FAILURE_MODE_COLUMN, f"{text!r} is not a failure mode; "
+                                f"write one of: {', '.join(FAILURE_MODES)}"))
+        return None
+    return known[text.casefold()]
 
 
 def _number(cell, row: int, column: str, problems: list[Problem]) -> float | None:
@@ -274,7 +312,8 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
     names = [str(c) for c in raw.columns]
     problems = [Problem(None, n, "column name appears more than once")
                 for n in sorted({n for n in names if names.count(n) > 1})]
-    unknown = [c for c in names if c not in ID_COLUMNS and c not in actual_columns
+    unknown = [c for c in names if c not in ID_COLUMNS and c != FAILURE_MODE_COLUMN
+               and c not in actual_columns
                and c not in coded_columns and c not in responses]
     problems += [Problem(None, c, "not a column of the run sheet: declare it as a response "
                                   "(?responses=NAME) to upload it") for c in unknown]
@@ -290,7 +329,7 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
         raise DataError(problems)
     by_key = {r["id" if key == "run_id" else "run_order"]: r for r in runs}
     checked = _checked_columns(coded_columns)
-    results, empty, seen = [], [], set()
+    results, empty, seen, modes = [], [], set(), {}
     for i, row in enumerate(raw.to_dict("records"), start=1):
         ident = _number(row[key], i, key, problems)
         run = by_key.get(int(ident)) if ident is not None and ident == int(ident) else None
@@ -300,7 +339,7 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
                                                 f"{design['id']}"))
             continue
         if run["id"] in seen:
-            problems.append(Problem(i, key, f"run {run['id']} appears twice"))
+            problems.append(Problem(i, key, f"{run_name(run)} appears twice"))
         seen.add(run["id"])
         coded_agree = set()
         for column, (stored_of, agrees) in checked.items():
@@ -308,7 +347,7 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
                 value = _number(row[column], i, column, problems)
                 stored = stored_of(run)
                 if value is not None and not agrees(value, stored):
-                    problems.append(Problem(i, column, f"run {run['id']}: {value!r} differs "
+                    problems.append(Problem(i, column, f"{run_name(run)}: {value!r} differs "
                                                        f"from the run's {stored!r}"))
                 elif value is not None and column in coded_columns:
                     coded_agree.add(coded_columns[column])
@@ -318,17 +357,23 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
                 reason = None if value is None else actual_value_problem(
                     row[column], value, run["actual"][name], name in coded_agree)
                 if reason:
-                    problems.append(Problem(i, column, f"run {run['id']}: {reason}"))
+                    problems.append(Problem(i, column, f"{run_name(run)}: {reason}"))
         values = {c: _number(row[c], i, c, problems) for c in filled_columns}
         given = {c: v for c, v in values.items() if v is not None}
+        mode = _failure_mode(row.get(FAILURE_MODE_COLUMN), i, problems)
+        if mode is not None and given:
+            modes[run["id"]] = mode
+        elif mode is not None:
+            problems.append(Problem(i, FAILURE_MODE_COLUMN, f"{run_name(run)}: a failure mode "
+                                                            "without the run's responses"))
         if not given:
             empty.append(run["id"])
         elif len(given) < len(values):
-            problems += [Problem(i, c, f"run {run['id']}: empty, while other responses of "
+            problems += [Problem(i, c, f"{run_name(run)}: empty, while other responses of "
                                        "the run are given") for c, v in values.items()
                          if v is None and str(row[c]).strip() == ""]
         else:
             results.append((run["id"], given))
     if problems:
         raise DataError(problems)
-    return SheetResults(results, empty)
+    return SheetResults(results, empty, modes)

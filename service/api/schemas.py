@@ -9,6 +9,7 @@ from typing import Annotated, Any, Literal
 from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, field_validator, model_validator
 from pydantic import Strict as StrictType
 
+from dem_core.failure import MODES
 from dem_core.simulate import FIDELITIES
 from doe.analysis import DESIGN_KINDS, MODELS
 from service.workflows.calibration import DEFAULT_TOLERANCE_PERCENT
@@ -27,6 +28,7 @@ Number = Annotated[float, StrictType(), AllowInfNan(False)]  # a JSON number: no
 # integer); the bound is the 64-bit signed integer in which the database keeps seeds.
 MAX_SEED = 2**63 - 1
 Seed = Annotated[int, Field(ge=0, le=MAX_SEED)]
+FailureMode = Literal[MODES]  # how a specimen failed, in dem_core's words
 MIN_RANGE_ULP = 100
 
 
@@ -126,6 +128,7 @@ class ResultIn(Strict):
 
     responses: dict[str, Number] = Field(min_length=1)
     curve: dict[str, list[float]] = Field(default_factory=dict)
+    failure_mode: FailureMode | None = None
     engine_version: str = "external"
 
 

@@ -9,8 +9,10 @@ from dataclasses import dataclass
 
 from fastapi import HTTPException
 
+from service.api import API_PREFIX
 from service.api.problems import found
-from service.api.runsheets import read_upload, response_names, sheet_results
+from service.api.runsheets import read_upload, response_names, runs_named, sheet_results
+from service.workflows.calibration import failure_mode, with_failure_mode
 from storage import studies
 from storage.database import Database
 from storage.queue import RunQueue
@@ -20,7 +22,8 @@ from storage.queue import RunQueue
 class UploadPlan:
     """What a sheet would store: ``new`` results of runs without one (run id, responses),
     the runs whose stored result the sheet repeats (``unchanged``) or contradicts
-    (``changed``), those left empty, and the runs in run order (for showing the plan)."""
+    (``changed``), those left empty, the runs in run order (for showing the plan) and the
+    failure modes the sheet reports by run id."""
 
     design: dict
     new: list[tuple[int, dict[str, float]]]
@@ -28,6 +31,7 @@ class UploadPlan:
     changed: list[int]
     empty: list[int]
     runs: dict[int, dict]
+    modes: dict[int, str]
 
 
 def plan_upload(database: Database, design_id: int, body: bytes,
@@ -40,16 +44,27 @@ def plan_upload(database: Database, design_id: int, body: bytes,
     sheet = sheet_results(read_upload(body), design, study, runs,
                           response_names(design, study, declared))
     stored = {r["id"]: r for r in runs}
+    stored_modes = {r["id"]: failure_mode(r) for r in studies.run_results(database, design_id)
+                    } if sheet.modes else {}
     new, unchanged, changed = [], [], []
     for run_id, values in sheet.results:
         if stored[run_id]["state"] != "succeeded":
             new.append((run_id, values))
         elif any(not math.isclose(stored[run_id]["responses"].get(k, math.nan), v)
-                 for k, v in values.items()):
+                 for k, v in values.items()) or (
+                run_id in sheet.modes and sheet.modes[run_id] != stored_modes[run_id]):
             changed.append(run_id)
         else:
             unchanged.append(run_id)
-    return UploadPlan(design, new, unchanged, sorted(changed), sheet.empty_run_ids, stored)
+    return UploadPlan(design, new, unchanged, sorted(changed), sheet.empty_run_ids, stored,
+                      sheet.modes)
+
+
+def conflicts(plan: UploadPlan) -> str:
+    """The runs whose stored results the sheet contradicts, by run order and id."""
+    named = runs_named([plan.runs[i] for i in plan.changed])
+    return named + (" already holds another result" if len(plan.changed) == 1
+                    else " already hold other results")
 
 
 def store_upload(database: Database, queue: RunQueue, design_id: int, body: bytes,
@@ -60,10 +75,12 @@ def store_upload(database: Database, queue: RunQueue, design_id: int, body: byte
     answer (``stored`` then counts what would be stored), but stores nothing."""
     plan = plan_upload(database, design_id, body, declared)
     if plan.changed:
-        raise HTTPException(409, f"runs {plan.changed} already hold other results; correct "
-                                 "a result with PUT /runs/{id}/result. Nothing was stored")
-    refused = queue.record_external_many([(i, values, None) for i, values in plan.new],
-                                         dry_run=dry_run)
+        raise HTTPException(409, f"{conflicts(plan)}; correct a result on its run page "
+                                 f"(/runs/ID) or with PUT {API_PREFIX}/runs/ID/result. "
+                                 "Nothing was stored")
+    refused = queue.record_external_many(
+        [(i, values, with_failure_mode(None, plan.modes.get(i))) for i, values in plan.new],
+        dry_run=dry_run)
     if refused:
         raise HTTPException(409, f"runs {refused} are not queued external runs; "
                                  "no result was stored")

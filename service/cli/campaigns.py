@@ -281,6 +281,11 @@ def print_summary(report: dict) -> None:
                 s = verification[key]
                 print(f"  {key.replace('_', ' ')}: mean {s['mean']:.4g}, relative error "
                       f"{s['relative_error_percent']:.2f} % (n = {s['n']})")
+        verdict = verification.get("verdict")
+        if verdict:
+            outcome = verdict.get("outcome", "verified" if verdict["verified"]
+                                  else "not verified")
+            print(f"  verdict: {outcome}" + "".join(f"; {r}" for r in verdict["reasons"]))
     for test in outputs.get("validation", []):
         print(f"  validation {test['name']}: mean {test['mean']:.4g} against "
               f"{test['measured']:.4g}, relative error {test['relative_error_percent']:.2f} %")

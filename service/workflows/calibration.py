@@ -17,9 +17,9 @@ Stages, each a set of designs queued like any other and analysed by doe/:
    target (the most robust solution first);
 5. ``verification``: the optimum re-run on the calibration's packings and on new
    ones, and each validation test the study measured, with relative errors, and the
-   verdict: the packings' mean within ``tolerance_percent`` of the target and ≥ 90 % of
-   them failing in the intended mode. When the surface is at another resolution, a
-   correction round comes first (:func:`correct_optimum`).
+   verdict (:func:`verdict`): verified, consistent but too imprecise, or not verified.
+   When the surface is at another resolution, a correction round comes first
+   (:func:`correct_optimum`).
 
 Every design point is run once per calibration packing (the same ``specimens``
 packings at every point, common random numbers; a stage may use the first few only).
@@ -794,6 +794,8 @@ def correct_optimum(study: dict, settings: dict, campaign: dict, runs: list[dict
 
 
 INTENDED_MODE = {"three-point-bending": "flexural tension at mid-span"}
+NOT_REPORTED = "not reported"
+MAX_PACKINGS = 10_000
 MIN_INTENDED_SHARE = 0.9
 
 
@@ -803,23 +805,33 @@ def failure_mode(run: dict) -> str | None:
     return (diagnostics.get("failure") or {}).get("mode")
 
 
+def with_failure_mode(curve: dict | None, mode: str | None) -> dict | None:
+    """A result's curve carrying the failure mode its user reported, as dem_core reports
+    its own (``diagnostics.failure.mode``); the curve unchanged without a mode."""
+    if mode is None:
+        return curve
+    diagnostics = (curve or {}).get("diagnostics") or {}
+    return {**(curve or {}), "diagnostics": {**diagnostics, "failure": {
+        **(diagnostics.get("failure") or {}), "mode": mode}}}
+
+
 def failure_share(per_seed: list[dict], study: dict) -> dict:
     """How many verification packings failed, and in the rig's intended mode; the
-    calibration is verified only when at least 90 % did (where the simulator reports no
-    mode, or the rig has no intended one, failing is what counts)."""
+    calibration is verified only when at least 90 % did. A packing whose mode was not
+    reported (an external result without one) counts as ``not reported``, never as the
+    intended mode; where the rig has no intended mode, failing is what counts."""
     rig = (study.get("rig") or {}).get("kind", "three-point-bending")
     intended = INTENDED_MODE.get(rig)
     modes: dict[str, int] = defaultdict(int)
     for p in per_seed:
-        if p["failure_mode"] is not None:
-            modes[p["failure_mode"]] += 1
+        modes[p["failure_mode"] or NOT_REPORTED] += 1
     n = len(per_seed)
     failed_count = sum(p["failed"] for p in per_seed)
-    hits = modes.get(intended, 0) if intended and modes else failed_count
+    hits = modes.get(intended, 0) if intended else failed_count
     share = hits / n if n else 0.0
     return {"failed": failed_count, "n": n, "intended_mode": intended,
             "intended_share": share, "verified": share >= MIN_INTENDED_SHARE,
-            "modes": dict(modes)}
+            "not_reported": modes.get(NOT_REPORTED, 0), "modes": dict(modes)}
 
 
 def verification_tolerance(settings: dict) -> float:
@@ -828,27 +840,71 @@ def verification_tolerance(settings: dict) -> float:
                                               DEFAULT_TOLERANCE_PERCENT))
 
 
-def verdict(verification: dict, settings: dict) -> dict:
-    """Whether the optimum is verified: the mean over every verification packing within
-    ``verification.tolerance_percent`` of the target, and at least 90 % of the packings
-    failing in the intended mode. Also whether the mean's 95 % interval holds the target."""
-    tolerance = verification_tolerance(settings)
+def packings_for_tolerance(sd: float, target: float, tolerance_percent: float) -> int | None:
+    """The fewest packings whose mean's 95 % interval is within ±``tolerance_percent`` of
+    ``target`` at the packings' scatter ``sd``: the least n with
+    t(0.975, n − 1)·sd/√n ≤ tolerance·|target| (None beyond ``MAX_PACKINGS``)."""
+    n = np.arange(2, MAX_PACKINGS + 1)
+    fits = stats.t.ppf(0.975, n - 1) * sd / np.sqrt(n) <= tolerance_percent / 100 * abs(target)
+    return int(n[np.argmax(fits)]) if fits.any() else None
+
+
+def _failure_reason(failure: dict) -> str:
+    text = (f"{100 * failure['intended_share']:.0f} % of the packings failed in the "
+            f"intended mode (≥ {100 * MIN_INTENDED_SHARE:.0f} % required)")
+    if failure["not_reported"]:
+        text += (f"; the mode of {failure['not_reported']} of the {failure['n']} was not "
+                 "reported, and a peak counts as the intended failure only where it is: "
+                 "fill the run sheet's failure_mode column")
+    return text
+
+
+def verdict(verification: dict, settings: dict, fidelity: str | None = None) -> dict:
+    """The verification's outcome, Design-Expert's confirmation logic with the packings'
+    scatter:
+
+    * ``verified``: the mean over every verification packing within
+      ``verification.tolerance_percent`` of the target, and ≥ 90 % of the packings failing
+      in the intended mode;
+    * ``consistent but too imprecise``: failing as intended, the mean outside the
+      tolerance but its 95 % interval holding the target (so wider than the tolerance);
+      with how many packings at this resolution would bring the interval inside;
+    * ``not verified``: the interval excludes the target, a single packing lies outside
+      the tolerance, or too few packings failed as intended."""
+    tolerance, target = verification_tolerance(settings), verification["target"]
     overall, failure = verification["all"], verification["failure"]
-    within = abs(overall["relative_error_percent"]) <= tolerance
+    error = overall["relative_error_percent"]
+    within = abs(error) <= tolerance
     interval = overall.get("mean_ci95")
-    reasons = []
-    if not within:
-        reasons.append(f"the mean of the {overall['n']} packings, {overall['mean']:.4g}, is "
-                       f"{overall['relative_error_percent']:+.3g} % from the target "
-                       f"(tolerance ±{tolerance:g} %)")
-    if not failure["verified"]:
-        reasons.append(f"{100 * failure['intended_share']:.0f} % of the packings failed in "
-                       f"the intended mode (≥ {100 * MIN_INTENDED_SHARE:.0f} % required)")
-    return {"verified": within and failure["verified"], "tolerance_percent": tolerance,
-            "mean_within_tolerance": within,
-            "interval_holds_target": None if interval is None
-            else bool(interval[0] <= verification["target"] <= interval[1]),
-            "reasons": reasons}
+    holds = None if interval is None else bool(interval[0] <= target <= interval[1])
+    off = (f"the mean of the {overall['n']} packings, {overall['mean']:.4g}, is "
+           f"{error:+.3g} % from the target (tolerance ±{tolerance:g} %)")
+    reasons = [] if failure["verified"] else [_failure_reason(failure)]
+    needed = None
+    if within and failure["verified"]:
+        outcome = "verified"
+    elif holds and failure["verified"]:
+        outcome = "consistent but too imprecise"
+        needed = packings_for_tolerance(overall["sd"], target, tolerance)
+        where = f" at the {fidelity} resolution" if fidelity else ""
+        reasons.append(
+            f"{off}, but its 95 % interval [{interval[0]:.4g}, {interval[1]:.4g}] holds the "
+            f"target: the packings scatter too much (CV {overall['cv_percent']:.3g} %) to "
+            "tell; " + (f"about {needed} packings{where} would bring the interval within "
+                        f"±{tolerance:g} %, or a resolution whose packings scatter less"
+                        if needed else f"more than {MAX_PACKINGS} packings{where} would be "
+                        "needed: a resolution whose packings scatter less"))
+    else:
+        outcome = "not verified"
+        if not within:
+            excluded = "" if holds is not False else (
+                f", and its 95 % interval [{interval[0]:.4g}, {interval[1]:.4g}] excludes "
+                "the target")
+            reasons.append(off + excluded)
+    return {"outcome": outcome, "verified": outcome == "verified",
+            "tolerance_percent": tolerance, "mean_within_tolerance": within,
+            "interval_holds_target": holds, "packings_needed": needed,
+            "fidelity": fidelity, "reasons": reasons}
 
 
 def summarise(values: list[float], target: float) -> dict:
@@ -899,7 +955,8 @@ def finish_verification(study: dict, settings: dict, runs_by_design: dict[int, l
             if fresh:
                 verification["new_packings"] = summarise(fresh, target)
             verification["failure"] = failure_share(per_seed, study)
-            verification["verdict"] = verdict(verification, settings)
+            verification["verdict"] = verdict(
+                verification, settings, stage_fidelity(study, settings, "verification"))
         else:
             test = next(t for t in settings["validation"] if t["name"] == parameters["name"])
             values = [r["responses"][test["response"]] for r in runs]

@@ -230,7 +230,12 @@ def test_the_verification_figures_are_the_runs(outputs, stage_runs):
     assert failure["intended_share"] == failure["modes"].get(INTENDED_MODE, 0) / len(runs)
 
 
-def test_the_verdict_follows_from_the_figures_and_gives_its_reasons(outputs):
+VERDICT_HEADLINES = {"verified": "Verified", "not verified": "NOT verified",
+                     "consistent but too imprecise":
+                         "Consistent with the target, but too imprecise to verify"}
+
+
+def test_the_verdict_follows_from_the_figures_and_gives_its_reasons(outputs, demo_output):
     verification = outputs["verification"]
     verdict, overall, failure = (verification["verdict"], verification["all"],
                                  verification["failure"])
@@ -240,13 +245,23 @@ def test_the_verdict_follows_from_the_figures_and_gives_its_reasons(outputs):
     assert verdict["mean_within_tolerance"] is within
     assert verdict["verified"] is (within and modes_ok)
     low, high = overall["mean_ci95"]
-    assert verdict["interval_holds_target"] is (low <= TARGET_N <= high)
+    holds = low <= TARGET_N <= high
+    assert verdict["interval_holds_target"] is holds
+    assert verdict["outcome"] == ("verified" if within and modes_ok
+                                  else "consistent but too imprecise" if holds and modes_ok
+                                  else "not verified")
     assert (verdict["reasons"] == []) is verdict["verified"]
     if not within:
         assert any(f"{overall['relative_error_percent']:+.3g} %" in r
                    and f"±{tolerance:g} %" in r for r in verdict["reasons"])
     if not modes_ok:
         assert any("intended mode" in r for r in verdict["reasons"])
+    if verdict["outcome"] == "consistent but too imprecise":
+        needed = verdict["packings_needed"]
+        assert needed > overall["n"]
+        assert any(f"about {needed} packings" in r for r in verdict["reasons"])
+    html = (demo_output / "report.html").read_text(encoding="utf-8")
+    assert f'<p id="verdict"><b>{VERDICT_HEADLINES[verdict["outcome"]]}</b>' in html
 
 
 def test_the_validation_test_runs_in_its_own_rig(outputs, report, database):

@@ -57,17 +57,22 @@ def factor_name(header: str) -> str | None:
 
 def simulate_rows(header: list, rows: list[list], responses: list[str], overrides: dict
                   ) -> list[list]:
-    """The rows with each empty response filled in from the stand-in surface, run with
+    """The rows of runs without results filled in from the stand-in surface, run with
     the design's overrides (a validation test's rig); the stand-in specimen always
-    breaks. Responses already stored stay as they are."""
+    breaks, in the mode the surface reports (the sheet's ``failure_mode``). A run whose
+    responses are stored stays as it is."""
     factors = {j: factor_name(str(h)) for j, h in enumerate(header) if factor_name(str(h))}
     seed_column = header.index("seed")
     filled = []
     for row in rows:
         actual = {name: float(row[j]) for j, name in factors.items()}
         request = SimulationRequest(0, 1, {}, actual, int(row[seed_column]), overrides)
-        values = {**campaign_surface(request, lambda fraction: None).responses, "failed": 1.0}
-        filled.append([values[h] if h in responses and cell in ("", None) else cell
+        output = campaign_surface(request, lambda fraction: None)
+        values = {**output.responses, "failed": 1.0,
+                  "failure_mode": output.curve["diagnostics"]["failure"]["mode"]}
+        new = all(cell in ("", None) for h, cell in zip(header, row, strict=True)
+                  if h in responses)
+        filled.append([values[h] if new and h in [*responses, "failure_mode"] else cell
                        for h, cell in zip(header, row, strict=True)])
     return filled
 

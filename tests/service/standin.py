@@ -10,6 +10,7 @@ import math
 import os
 import time
 
+from dem_core.failure import FLEXURE, RIG_MODES
 from service.runner.simulation import SimulationError, SimulationOutput, SimulationRequest
 
 DELAY_S = float(os.environ.get("BONDCAL_STANDIN_DELAY_S", "0.05"))
@@ -59,7 +60,8 @@ def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
     ``fast`` it is (1 + 0.1·a) times the default's, so that the ratio between ``fast`` and
     ``paper`` moves across the space, as a DEM's does. Like dem_core, it suggests a
     loading speed for the next run (0.5 m/s) and reports a T₁ (1 ms), which a campaign
-    takes as its pilot speed and period.
+    takes as its pilot speed and period, and its specimen fails in the rig's own mode
+    (flexure in bending).
     """
     time.sleep(float(os.environ.get("BONDCAL_STANDIN_DELAY_S", "0.05")))
     progress(1.0)
@@ -69,13 +71,16 @@ def campaign_surface(request: SimulationRequest, progress) -> SimulationOutput:
     packing = 2.0 * ((request.seed % 7) - 3)
     force = 400 + 150 * a - 60 * b + 30 * a * b - 40 * a * a + 10 * c + packing
     fidelity = (request.study.get("specimen") or {}).get("fidelity")
+    rig = (request.study.get("rig") or {}).get("kind", "three-point-bending")
+    mode = RIG_MODES.get(rig, FLEXURE)
     force *= {"paper": PAPER_RESOLUTION_OFFSET, "fast": 1 + FAST_RATIO_SLOPE * a}.get(fidelity, 1.0)
     return SimulationOutput({"Fb_N": force}, engine_version="standin-1",
                             curve={"displacement_m": [0.0, 0.001, 0.002],
                                    "force_n": [0.0, force, 0.3 * force],
                                    "diagnostics": {"quasi_static": {
                                        "suggested_speed_m_s": SUGGESTED_SPEED_M_S,
-                                       "lowest_period_s": LOWEST_PERIOD_S}}})
+                                       "lowest_period_s": LOWEST_PERIOD_S},
+                                       "failure": {"failed": True, "mode": mode}}})
 
 
 def discrepancy_surface(request: SimulationRequest, progress) -> SimulationOutput:

@@ -176,6 +176,16 @@ def test_the_upload_preview_stores_nothing_until_asked(guarded, external):
                         files={"sheet": ("filled.csv", sheet, "text/csv")})
     assert "0 new results to store, 5 the same as stored" in again.text
     assert 'id="store"' not in again.text
+    # a sheet that contradicts a stored result links that run's page, where it is corrected
+    changed = pd.read_csv(io.BytesIO(sheet))
+    changed.loc[0, "Fb_N"] += 1.0
+    conflict = client.post(f"/designs/{design['id']}/upload", files={
+        "sheet": ("changed.csv", changed.to_csv(index=False).encode(), "text/csv")})
+    run_id, order = int(changed.loc[0, "run_id"]), int(changed.loc[0, "run_order"])
+    assert (f'Run {order} (id {run_id}) already holds another result: correct a stored '
+            f'result on its run\'s page (<a href="/runs/{run_id}">run {order}</a>)'
+            ) in conflict.text
+    assert 'id="store"' not in conflict.text
 
 
 def test_a_bad_sheet_is_previewed_with_its_problems_and_no_store_button(guarded, external):
@@ -183,7 +193,7 @@ def test_a_bad_sheet_is_previewed_with_its_problems_and_no_store_button(guarded,
     text = filled_sheet(guarded, design["id"]).decode()
     header, first, *rest = text.splitlines()
     cells = first.split(",")
-    cells[-1] = "lots"
+    cells[header.split(",").index("Fb_N")] = "lots"
     bad = "\n".join([header, ",".join(cells), *rest]).encode()
     reply = logged_in(guarded).post(f"/designs/{design['id']}/upload",
                                     files={"sheet": ("bad.csv", bad, "text/csv")})
@@ -300,8 +310,8 @@ def test_a_paths_page_numbers_each_runs_step_from_the_paths_start(guarded):
                                             headers=AUTH).json()["items"]}
     page = logged_in(guarded).get(f"/designs/{design['id']}")
     assert "<th>Step</th>" in page.text and 'id="campaign-place"' not in page.text
-    rows = re.findall(r'<tr data-run="(\d+)">(?:<td class="num">\d+</td>){3}'
-                      r'<td class="num">(\d+)</td>', page.text)
+    rows = re.findall(r'<tr data-run="(\d+)"><td class="num"><a [^>]*>\d+</a></td>'
+                      r'(?:<td class="num">\d+</td>){2}<td class="num">(\d+)</td>', page.text)
     assert len(rows) == 5
     for run_id, step in rows:
         assert runs[int(run_id)]["coded"]["B"] == pytest.approx(1.0 - (int(step) - 1) * 0.5)
@@ -411,6 +421,18 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
         driver.find_element(By.CSS_SELECTOR, "#new-study button").click()
         wait.until(lambda d: re.fullmatch(rf"{server}/studies/\d+", d.current_url))
         check(driver, "study")
+        # each factor's checkbox stays on one line with its name, however the factors
+        # wrap: at no width of the fieldset is a label split over two line boxes
+        split = driver.execute_script("""
+            const box = document.querySelector('#new-design fieldset'), split = [];
+            for (let width = 40; width <= 400; width += 4) {
+              box.style.width = width + 'px';
+              for (const label of box.querySelectorAll('label'))
+                if (label.getClientRects().length > 1) split.push(width);
+            }
+            box.style.width = '';
+            return split;""")
+        assert split == []
         driver.find_element(By.CSS_SELECTOR, "#new-design input[value='H']").click()
         driver.find_element(By.CSS_SELECTOR, "#new-design button").click()
         wait.until(lambda d: re.fullmatch(rf"{server}/designs/\d+", d.current_url))
@@ -458,6 +480,24 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
         overflowing = overflowing_tables(driver)
         check(driver, "design-report")
 
+        # a result corrected on its run's page, reached from the design's Run column
+        driver.get(f"{server}/designs/{design_id}")
+        driver.find_element(By.CSS_SELECTOR, "#runs tbody tr:first-child td a").click()
+        wait.until(lambda d: d.find_elements(By.ID, "correct"))
+        field = driver.find_element(By.ID, "response-Fb_N")
+        corrected = float(field.get_attribute("value")) + 0.25
+        field.clear()
+        field.send_keys(repr(corrected))
+        Select(driver.find_element(By.ID, "failure_mode")).select_by_value(
+            "flexural tension at mid-span")
+        driver.find_element(By.ID, "changed_by").send_keys("journey")
+        driver.find_element(By.ID, "reason").send_keys("a typo")
+        driver.find_element(By.CSS_SELECTOR, "#correct button").click()
+        wait.until(lambda d: d.find_elements(By.ID, "changed"))
+        assert "journey" in driver.find_element(By.ID, "history").text
+        run_id = int(driver.current_url.split("/runs/")[1].split("?")[0])
+        check(driver, "run-corrected")
+
         running = create(http, f"/studies/{simulated['id']}/designs",
                          {"kind": "box-behnken", "factors": ["A", "B", "C", "H"]})
         driver.get(f"{server}/designs/{running['id']}")
@@ -475,6 +515,8 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
                    for e in driver.find_elements(By.CSS_SELECTOR, ".opblock-summary-path"))
         check(driver, "docs")
     assert problems == {name: {"errors": [], "off_host": []} for name in problems}
+    assert http.get(f"{API}/runs/{run_id}", headers=AUTH).json()["result"]["responses"] == {
+        "Fb_N": corrected}
     # the design's report: the analysis and the optimisation, every figure drawn, every
     # table within the page
     assert drawn == len(report_figures) and overflowing == []

@@ -52,8 +52,8 @@ def test_the_sheet_has_ids_state_actual_with_units_coded_and_empty_responses(api
     header, *rows = list(csv.reader(io.StringIO(sheet(api, design).text)))
     assert header == ["run_id", "run_order", "std_order", "seed", "state", "A [N/m^3]",
                       "B [N/m^3]", "C [Pa]", "H [Pa]", "A (coded)", "B (coded)", "C (coded)",
-                      "Fb_N"]
-    assert len(rows) == 15 and all(r[4] == "queued" and r[-1] == "" for r in rows)
+                      "Fb_N", "failure_mode"]
+    assert len(rows) == 15 and all(r[4] == "queued" and r[-2:] == ["", ""] for r in rows)
     runs = {r["id"]: r for r in
             api.get(f"{API}/designs/{design['id']}/runs").json()["items"]}
     first = rows[0]
@@ -116,6 +116,9 @@ def test_a_sheet_with_a_changed_factor_an_unknown_column_or_a_stranger_is_refuse
     assert refused.status_code == 422, refused.text
     problems = {(e["run"], e["field"]): e["message"] for e in refused.json()["errors"]}
     assert "differs from the run's" in problems[(3, "A [N/m^3]")]
+    third = next(r for r in api.get(f"{API}/designs/{design['id']}/runs").json()["items"]
+                 if r["id"] == int(rows[3][0]))
+    assert problems[(3, "A [N/m^3]")].startswith(f"run {third['run_order']} (id {third['id']}):")
     assert "differs from the run's" in problems[(2, "seed")]
     assert "declare it as a response" in problems[(None, "notes")]
     assert set(stored(api, design).values()) == {None}
@@ -137,14 +140,23 @@ def test_a_changed_result_in_a_reupload_is_409_and_nothing_is_stored(api, reques
     refused = api.post(f"{API}/designs/{design['id']}/results", content=changed)
     assert refused.status_code == 409 and "already hold other results" in refused.text
     assert set(stored(api, design).values()) == {610.0}
+    # one run: named by its run order, the page's Run, with its id beside it
+    run = next(r for r in api.get(f"{API}/designs/{design['id']}/runs").json()["items"]
+               if r["run_order"] == 7)
+    one = fill_csv(text, lambda run_id: 611.0 if run_id == run["id"] else 610.0)
+    refused = api.post(f"{API}/designs/{design['id']}/results", content=one)
+    assert refused.status_code == 409
+    assert refused.json()["detail"].startswith(
+        f"run 7 (id {run['id']}) already holds another result; correct a result on its run "
+        "page (/runs/ID)")
 
 
 def test_the_design_declares_its_responses_for_the_sheet(api, request):
     design = external_design(api, request, responses=["Fb_N", "work_j"])
     header = sheet(api, design).text.splitlines()[0].split(",")
-    assert header[-2:] == ["Fb_N", "work_j"]
+    assert header[-3:] == ["Fb_N", "work_j", "failure_mode"]
     extra = sheet(api, design, responses="d_m").text.splitlines()[0].split(",")
-    assert extra[-3:] == ["Fb_N", "work_j", "d_m"]
+    assert extra[-4:] == ["Fb_N", "work_j", "d_m", "failure_mode"]
 
 
 def test_a_design_that_contradicts_its_study_simulator_is_refused(api, request):
@@ -326,3 +338,67 @@ def test_a_csv_rounded_to_two_digits_is_refused_saying_why_unless_its_coded_valu
     with_coded = api.post(url, content=saved_by_excel(filled, width=7))
     assert with_coded.status_code == 200, with_coded.text
     assert all(value == 600.5 + run_id for run_id, value in stored(api, design).items())
+
+
+FLEXURE = "flexural tension at mid-span"
+
+
+def with_modes(text: str, mode_of) -> str:
+    """The CSV sheet with each run's ``failure_mode`` cell written as ``mode_of(run_id)``."""
+    rows = list(csv.reader(io.StringIO(text)))
+    column = rows[0].index("failure_mode")
+    for row in rows[1:]:
+        row[column] = mode_of(int(row[0]))
+    out = io.StringIO()
+    csv.writer(out, lineterminator="\r\n").writerows(rows)
+    return out.getvalue()
+
+
+def stored_modes(api, design) -> dict[int, str | None]:
+    runs = api.get(f"{API}/designs/{design['id']}/runs").json()["items"]
+    results = [api.get(f"{API}/runs/{r['id']}").json()["result"] for r in runs]
+    return {r["id"]: ((result["curve"].get("diagnostics") or {}).get("failure") or {}).get(
+        "mode") for r, result in zip(runs, results, strict=True)}
+
+
+def test_failure_modes_in_a_sheet_saved_by_excel_are_stored_and_offered_back(api, request):
+    design = external_design(api, request)
+    url = f"{API}/designs/{design['id']}/results"
+    filled = fill_csv(sheet(api, design).text, lambda run_id: 600.5 + run_id)
+    ids = sorted(stored(api, design))
+    # as a user types them: any case, a doubled space
+    modes = with_modes(filled, lambda run_id: "Shear" if run_id == ids[0]
+                       else "flexural tension at  mid-span")
+    excel = saved_by_excel(modes, width=11)
+    uploaded = api.post(url, content=excel)
+    assert uploaded.status_code == 200, uploaded.text
+    assert stored_modes(api, design) == {i: "shear" if i == ids[0] else FLEXURE for i in ids}
+    header, *rows = list(csv.reader(io.StringIO(sheet(api, design).text)))
+    column = header.index("failure_mode")
+    assert {int(r[0]): r[column] for r in rows} == stored_modes(api, design)
+    again = api.post(url, content=excel)
+    assert again.status_code == 200 and again.json()["upload"]["unchanged"] == 15
+    other = api.post(url, content=saved_by_excel(with_modes(filled, lambda i: "shear"), 11))
+    assert other.status_code == 409 and "already hold other results" in other.text
+    assert stored_modes(api, design)[ids[1]] == FLEXURE
+
+
+def test_an_unknown_failure_mode_or_one_without_results_is_refused_naming_the_column(
+        api, request):
+    design = external_design(api, request)
+    url = f"{API}/designs/{design['id']}/results"
+    text = sheet(api, design).text
+    ids = sorted(stored(api, design))
+    filled = fill_csv(text, lambda run_id: 600.0)
+    unknown = api.post(url, content=with_modes(filled, lambda i: "flexure" if i == ids[0]
+                                               else FLEXURE))
+    assert unknown.status_code == 422, unknown.text
+    (problem,) = unknown.json()["errors"]
+    assert problem["field"] == "failure_mode"
+    assert problem["message"].startswith("'flexure' is not a failure mode; write one of: "
+                                         f"{FLEXURE}, crushing under the indenter")
+    alone = with_modes(text, lambda i: FLEXURE if i == ids[0] else "")
+    refused = api.post(url, content=alone)
+    assert refused.status_code == 422
+    assert "a failure mode without the run's responses" in refused.text
+    assert set(stored(api, design).values()) == {None}

@@ -11,9 +11,19 @@ import time
 
 import httpx
 import pytest
+from scipy import stats
 
+from dem_core.failure import FLEXURE
 from service.cli.campaigns import follow_campaign
 from service.cli.client import connect
+from service.workflows.calibration import (
+    failure_mode,
+    failure_share,
+    packings_for_tolerance,
+    summarise,
+    verdict,
+    with_failure_mode,
+)
 from storage import studies
 from storage.database import Database
 from tests.service.inprocess import app_client, as_client
@@ -416,3 +426,78 @@ def test_the_shipped_campaign_files_are_valid_and_resolve_their_stages(name):
     else:
         assert {f for f, _ in table.values()} == {"coarse"}
         assert not corrects_resolution(study, settings)
+
+
+TARGET_N = 628.0
+FIVE_PERCENT = {"verification": {"tolerance_percent": 5.0}}
+BENDING = {"rig": {"kind": "three-point-bending"}}
+
+
+def verification_of(values: list[float], modes: list[str | None] | None = None) -> dict:
+    """A verification stage's figures for packings that gave ``values``, each failing in
+    its mode of ``modes`` (flexure when not given; None: not reported)."""
+    modes = modes or [FLEXURE] * len(values)
+    per_seed = [{"failed": True, "failure_mode": mode} for mode in modes]
+    return {"target": TARGET_N, "all": summarise(values, TARGET_N),
+            "failure": failure_share(per_seed, BENDING)}
+
+
+def test_packings_for_a_tolerance_follow_students_t_table():
+    """CV 10 %, ±5 %: t(0.975, 17) = 2.110 gives a half-width of 2.110·10/√18 = 4.97 %
+    with 18 packings; t(0.975, 16) = 2.120 gives 5.14 % with 17 (Student's t table)."""
+    assert packings_for_tolerance(10.0, 100.0, 5.0) == 18
+    # t(0.975, 7) = 2.365: 8 packings hold ±5 % up to sd 5·√8/2.365 = 5.98 % of the target
+    assert packings_for_tolerance(5.9, 100.0, 5.0) <= 8 < packings_for_tolerance(6.1, 100.0,
+                                                                                  5.0)
+    assert packings_for_tolerance(1e6, 100.0, 5.0) is None
+
+
+def test_a_mean_within_the_tolerance_failing_in_flexure_is_verified():
+    verdict_ = verdict(verification_of([610.0, 625.0, 640.0, 650.0, 615.0, 630.0]),
+                       FIVE_PERCENT)
+    assert (verdict_["outcome"], verdict_["verified"], verdict_["reasons"]) == (
+        "verified", True, [])
+
+
+def test_a_scattered_mean_whose_interval_holds_the_target_is_too_imprecise_not_wrong():
+    """The demo's case: the mean 6.4 % off, the packings' CV about 20 %, so the mean's 95 %
+    interval holds 628 N; the verdict says how many packings would decide it."""
+    values = [480.0, 520.0, 600.0, 650.0, 700.0, 760.0, 800.0, 836.0]
+    figures = verification_of(values)
+    verdict_ = verdict(figures, FIVE_PERCENT, "coarse")
+    assert verdict_["outcome"] == "consistent but too imprecise"
+    assert not verdict_["verified"] and verdict_["interval_holds_target"]
+    needed = verdict_["packings_needed"]
+    sd = figures["all"]["sd"]
+    assert needed > 8
+    assert stats.t.ppf(0.975, needed - 1) * sd / needed**0.5 <= 0.05 * TARGET_N
+    assert stats.t.ppf(0.975, needed - 2) * sd / (needed - 1)**0.5 > 0.05 * TARGET_N
+    (reason,) = verdict_["reasons"]
+    assert "+6.41 % from the target (tolerance ±5 %)" in reason
+    assert f"about {needed} packings at the coarse resolution" in reason
+
+
+def test_a_precise_mean_off_the_target_is_not_verified():
+    verdict_ = verdict(verification_of([700.0, 705.0, 695.0, 710.0, 690.0]), FIVE_PERCENT)
+    assert verdict_["outcome"] == "not verified" and verdict_["interval_holds_target"] is False
+    (reason,) = verdict_["reasons"]
+    assert "excludes the target" in reason and "+11.5 %" in reason
+
+
+def test_packings_whose_failure_mode_was_not_reported_do_not_count_as_flexure():
+    """An external sheet without the failure_mode column: on target, but unverified."""
+    figures = verification_of([620.0, 630.0, 625.0, 635.0], [None, None, None, FLEXURE])
+    assert figures["failure"]["modes"] == {"not reported": 3, FLEXURE: 1}
+    assert figures["failure"]["intended_share"] == 0.25
+    verdict_ = verdict(figures, FIVE_PERCENT)
+    assert verdict_["outcome"] == "not verified" and verdict_["mean_within_tolerance"]
+    (reason,) = verdict_["reasons"]
+    assert "the mode of 3 of the 4 was not reported" in reason and "failure_mode" in reason
+
+
+def test_a_reported_mode_joins_a_curve_as_dem_core_reports_it():
+    curve = {"force_n": [1.0], "diagnostics": {"quasi_static": {"lowest_period_s": 1e-3}}}
+    joined = with_failure_mode(curve, "shear")
+    assert failure_mode({"curve": joined}) == "shear"
+    assert joined["force_n"] == [1.0] and joined["diagnostics"]["quasi_static"]
+    assert with_failure_mode(curve, None) is curve

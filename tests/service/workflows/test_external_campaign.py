@@ -107,7 +107,7 @@ def test_an_external_campaign_runs_the_seed_chain_from_uploaded_sheets(tmp_path,
                                  lambda fraction: None).responses["Fb_N"]
         fixed = httpx.put(f"{base}{API}/runs/{run['id']}/result", json={
             "responses": {"Fb_N": right, "failed": 1.0}, "changed_by": "lab",
-            "reason": "typo"})
+            "reason": "typo", "failure_mode": "flexural tension at mid-span"})
         assert fixed.status_code == 200 and fixed.json()["result"]["version"] == 2, fixed.text
         third = run_standin(base, campaign["id"])
         assert third.returncode == 0 and "succeeded" in third.stdout, third.stderr
