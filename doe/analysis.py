@@ -24,6 +24,7 @@ from doe.optimize import Goal, optimize
 from doe.regression import ModelFit, backward_elimination, fit_model, sequential_anova
 from doe.screening import analyze_screening
 from doe.steepest import best_step
+from doe.surface import ResponseSurface
 from doe.transforms import box_cox_profile
 
 DesignKind = Literal["plackett-burman", "factorial", "box-behnken", "central-composite",
@@ -179,6 +180,22 @@ def analyze_table(table: pd.DataFrame, response: str, factors: Sequence[str],
         out["curvature"] = curvature_test(coded[list(factors)].to_numpy(dtype=float),
                                           coded[response].to_numpy(dtype=float))
     return jsonable(out)
+
+
+def fitted_surface(table: pd.DataFrame, response: str, factors: Sequence[str],
+                   design: DesignKind = "auto", model: str | None = None,
+                   levels: Sequence[Factor] | None = None, units: Units = "auto",
+                   alpha: float = 0.05) -> ResponseSurface:
+    """The response surface :func:`analyze_table` fits on ``table`` with these arguments
+    (coded units, with its prediction variance): what a confirmation is checked against."""
+    check_factor_levels(table, factors)
+    check_response(table, response)
+    coded, _ = code_factor_columns(table, factors, levels, units)
+    kind = detect_design(coded, factors) if design == "auto" else design
+    if kind in ("plackett-burman", "steepest-ascent"):
+        raise DoeError(f"a {kind} design fits no response surface to confirm")
+    return _fit_response_surface(coded, factors, response, model or _default_model(kind),
+                                 levels, None, alpha, _largest_model(kind)).surface
 
 
 def optimize_table(table: pd.DataFrame, response: str, factors: Sequence[str],

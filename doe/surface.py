@@ -147,14 +147,17 @@ class ResponseSurface:
         return (self.xtx_inv is not None and self.residual_ms is not None
                 and self.df_resid is not None and self.df_resid > 0)
 
-    def prediction_variance(self, coded, new_block: bool | None = None
+    def prediction_variance(self, coded, new_block: bool | None = None, n: int = 1
                             ) -> tuple[np.ndarray, np.ndarray]:
-        """Estimated Var(y_new − ŷ) at coded points and its degrees of freedom.
+        """Estimated Var(ȳ_new − ŷ) at coded points, ȳ_new the mean of ``n`` new runs
+        there (Design-Expert's confirmation; one run by default), and its degrees of
+        freedom.
 
-        New run (in one of the blocks seen, or no blocks): MS_E·(1 + h) on df_E,
-        h = x'(X'X)⁻¹x of the average-block surface.  New block (a new specimen
-        packing): σ²_e(1 + h) + σ²_b(1 + 1/b), estimated from the mean squares as
-        V = (1 + h − c)·MS_E + c·MS_blocks with c = (1 + 1/b)/k, on Satterthwaite's
+        New runs (in one of the blocks seen, or no blocks): MS_E·(1/n + h) on df_E,
+        h = x'(X'X)⁻¹x of the average-block surface.  New blocks (each run on a new
+        specimen packing): σ²_e(1/n + h) + σ²_b(1/n + 1/b), estimated from the mean
+        squares as V = (1/n + h − c)·MS_E + c·MS_blocks with c = (1/n + 1/b)/k, on
+        Satterthwaite's
         df ν = V² / [((1 + h − c)·MS_E)²/df_E + (c·MS_blocks)²/(b − 1)]
         (Satterthwaite 1946, Biometrics Bulletin 2:110; Montgomery, Design and
         Analysis of Experiments, 8th ed., ch. 13, approximate tests and
@@ -172,26 +175,29 @@ class ResponseSurface:
             raise DoeError("this surface has no between-block variance: it was fitted "
                            "without blocks, or on blocks that do not all hold the same "
                            "design points")
+        if n < 1:
+            raise DoeError(f"a prediction is for the mean of n ≥ 1 new runs, not {n}")
         h = self.variance_factor(coded)
         blocks = self.between_blocks if new_block is not False else None
         if blocks is None or blocks.variance <= 0:
-            return self.residual_ms * (1.0 + h), np.full(h.shape, float(self.df_resid))
-        c = (1.0 + 1.0 / blocks.n_blocks) / blocks.runs_per_block
-        error_part = (1.0 + h - c) * blocks.ms_error
+            return self.residual_ms * (1.0 / n + h), np.full(h.shape, float(self.df_resid))
+        c = (1.0 / n + 1.0 / blocks.n_blocks) / blocks.runs_per_block
+        error_part = (1.0 / n + h - c) * blocks.ms_error
         block_part = c * blocks.ms_blocks
         variance = error_part + block_part
         df = variance**2 / (error_part**2 / blocks.df_error + block_part**2 / blocks.df_blocks)
         return variance, df
 
     def prediction_interval(self, coded, alpha: float = 0.05,
-                            new_block: bool | None = None) -> np.ndarray:
-        """Two-sided 100(1−α) % interval for one new observation: ŷ ± t_ν·√V.
+                            new_block: bool | None = None, n: int = 1) -> np.ndarray:
+        """Two-sided 100(1−α) % interval for the mean of ``n`` new observations (one by
+        default): ŷ ± t_ν·√V.
 
-        V and ν from :meth:`prediction_variance`: for a new run ŷ ±
-        t·√(MS_E(1 + x'(X'X)⁻¹x)); by default, for a surface with a
-        between-block variance, for a run on a new block.
+        V and ν from :meth:`prediction_variance`: for new runs ŷ ±
+        t·√(MS_E(1/n + x'(X'X)⁻¹x)); by default, for a surface with a
+        between-block variance, for runs on new blocks.
         """
-        variance, df = self.prediction_variance(coded, new_block)
+        variance, df = self.prediction_variance(coded, new_block, n)
         half = stats.t.ppf(1 - alpha / 2, df) * np.sqrt(variance)
         yhat = self.predict(coded)
         return np.column_stack([yhat - half, yhat + half])

@@ -30,6 +30,7 @@ from doe.errors import DataError, DoeError, Problem
 from service.api import API_PREFIX
 from service.api.analyses import analyse_design, optimise_design
 from service.api.assets import mount_assets, swagger_page
+from service.api.confirmations import confirmation_result, create_confirmation
 from service.api.creation import create_design, create_study
 from service.api.downloads import csv_download, csv_text_download, file_download
 from service.api.pages import pages_router
@@ -55,6 +56,7 @@ from service.api.runsheets import (
 from service.api.schemas import (
     AnalysisIn,
     CampaignIn,
+    ConfirmationIn,
     DesignIn,
     DesignOptimisationIn,
     DiscrepancyIn,
@@ -395,6 +397,21 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
         """Settings that meet the goals (overall desirability), ranked, in coded and actual
         units; stored as an analysis with the result versions it used."""
         return optimise_design(database, design_id, body.model_dump())
+
+    @app.post(f"{api}/analyses/{{analysis_id}}/confirmations", status_code=201,
+              dependencies=guard)
+    def new_confirmation(analysis_id: Id, body: ConfirmationIn):
+        """Confirmation runs of a fitted surface: ``runs`` runs at the ``coded`` point, each
+        on a new packing, as a design of their own (simulated, or waiting for the user's
+        results as the analysed design did)."""
+        return create_confirmation(database, analysis_id, body)
+
+    @app.get(f"{api}/designs/{{design_id}}/confirmation", dependencies=guard)
+    def confirmation(design_id: Id):
+        """A confirmation design's table (Design-Expert's): the predicted mean, the 95 %
+        prediction interval for the mean of its runs with results, their mean, and whether
+        it lies inside."""
+        return confirmation_result(database, design_id)
 
     @app.get(f"{api}/analyses/{{analysis_id}}", dependencies=guard)
     def get_analysis(analysis_id: Id):

@@ -23,6 +23,7 @@ from dem_core.failure import MODES as FAILURE_MODES
 from doe.analysis import MODELS
 from doe.errors import DataError, DoeError
 from service.api.analyses import analyse_design, optimise_design
+from service.api.confirmations import confirmation_result, create_confirmation
 from service.api.creation import create_design, create_study
 from service.api.forms import (
     DESIGN_FIELDS,
@@ -40,7 +41,13 @@ from service.api.forms import (
 from service.api.problems import found, token_equals
 from service.api.results import correct_run_result, withdraw_run_result
 from service.api.runsheets import SEED_NOTE, actual_header, response_names, with_sheet_urls
-from service.api.schemas import DesignIn, DesignOptimisationIn, ResultCorrectionIn, StudyIn
+from service.api.schemas import (
+    ConfirmationIn,
+    DesignIn,
+    DesignOptimisationIn,
+    ResultCorrectionIn,
+    StudyIn,
+)
 from service.api.session import COOKIE, session_value, signed_in
 from service.api.uploads import conflicts, plan_upload, store_upload
 from service.reports.analysis_view import factor_legend, settings_rows, stored_view
@@ -241,7 +248,21 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
         return {"design": design, "study": study, "runs": runs, "legend": legend,
                 "responses": responses, "steps": path_steps(design, runs),
                 "place": campaign_place(database, design), "seed_note": SEED_NOTE,
+                "confirmation": confirmation_view(design),
                 "headers": {f["name"]: actual_header(f["name"], f["unit"]) for f in legend}}
+
+    def confirmation_view(design: dict) -> dict | None:
+        """A confirmation design's origin and, once a run has a result, its table."""
+        source = (design["parameters"] or {}).get("confirmation")
+        if source is None:
+            return None
+        try:
+            table = confirmation_result(database, design["id"])
+        except HTTPException as err:
+            if err.status_code != 409:
+                raise
+            table = None
+        return {**source, "table": table}
 
     @router.get("/designs/{design_id}")
     def design_page(request: Request, design_id: int, stored: int | None = None):
@@ -431,6 +452,24 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
             return render("run.html.j2", request, status_code=409, errors={}, form=form,
                           refused=message_of(err), changed=None, **context)
         return RedirectResponse(f"/runs/{run_id}?changed=withdrawn", status_code=303)
+
+    @router.post("/analyses/{analysis_id}/confirm")
+    def confirm_form(request: Request, analysis_id: int, solution: str = Form("1"),
+                     runs: str = Form("3")):
+        """Confirmation runs at an optimisation's solution (the API's), then their design."""
+        require_login(request)
+        same_origin(request)
+        form = {"solution": solution, "runs": runs}
+        body, errors = validated(ConfirmationIn, {"solution": solution, "runs": runs}, {},
+                                 lambda e: field_errors(e, ("solution", "runs")))
+        if body is not None:
+            try:
+                design = create_confirmation(database, analysis_id, body)
+                return RedirectResponse(f"/designs/{design['id']}", status_code=303)
+            except DataError as err:
+                errors = {"solution": str(err)}
+        return render("analysis.html.j2", request, status_code=422, errors=errors, form=form,
+                      **analysis_context(analysis_id))
 
     @router.get("/campaigns/{campaign_id}")
     def campaign_page(request: Request, campaign_id: int):

@@ -123,6 +123,26 @@ class DesignIn(Strict):
         return names
 
 
+class ConfirmationIn(Strict):
+    """Confirmation runs of a fit or an optimisation: ``runs`` new runs (each on its own
+    packing) at the ``coded`` point (every factor of the analysed design) or at an
+    optimisation's ``solution`` (1 = the best), of ``response`` (an optimisation's first
+    goal when not given)."""
+
+    coded: dict[str, Number] | None = None
+    solution: int | None = Field(default=None, ge=1)
+    response: str | None = Field(default=None, min_length=1, max_length=200)
+    runs: int = Field(default=3, ge=1, le=100)
+    seed: Seed = 0
+
+    @model_validator(mode="after")
+    def _one_point(self) -> ConfirmationIn:
+        if (self.coded is None) == (self.solution is None):
+            raise ValueError("coded: give the point (coded) or an optimisation's solution, "
+                             "one of them")
+        return self
+
+
 class ResultIn(Strict):
     """A result posted for an external run."""
 
