@@ -352,14 +352,16 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
     @router.post("/designs/{design_id}/optimise")
     def optimise_form(request: Request, design_id: int, analysis_id: int = Form(...),
                       response: str = Form(...), goal: str = Form(...),
-                      target: str = Form(""), lower: str = Form(""), upper: str = Form("")):
+                      target: str = Form(""), lower: str = Form(""), upper: str = Form(""),
+                      importance: str = Form("3")):
         """Optimise one response's goal (the API's optimisation, stored), then show it."""
         require_login(request)
         same_origin(request)
         form = {"response": response, "goal": goal, "target": target, "lower": lower,
-                "upper": upper}
+                "upper": upper, "importance": importance}
         errors: dict[str, str] = {}
-        values = {k: number_field(form[k], k, errors) for k in ("target", "lower", "upper")}
+        values = {k: number_field(form[k], k, errors)
+                  for k in ("target", "lower", "upper", "importance")}
         goal_body = {"response": response, "goal": goal,
                      **{k: v for k, v in values.items() if v is not None}}
         body, errors = validated(DesignOptimisationIn, {"goals": [goal_body]}, errors,

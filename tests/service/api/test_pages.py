@@ -200,6 +200,8 @@ def test_a_bad_sheet_is_previewed_with_its_problems_and_no_store_button(guarded,
     assert reply.status_code == 422
     assert re.search(r"column Fb_N: .*lots", reply.text), reply.text
     assert 'id="store"' not in reply.text
+    # the corrected sheet is picked on this page, not after going back to the design
+    assert f'<form method="post" action="/designs/{design["id"]}/upload"' in reply.text
 
 
 def study_form(name: str, **extra) -> dict:
@@ -535,7 +537,11 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
     assert np.allclose(polynomial(model["coefficients"]["coded"], at_line), 628.0, atol=0.05)
     assert np.allclose(plane_n(a, b, 0.0), 628.0, atol=10.0)
     # the best solution's settings give 628 N on the model
-    _, *settings, predicted, desirability = (superscripted(c) for c in best)
+    _, *cells, predicted, interval, desirability = best
+    settings = [superscripted(c) for c in cells]
+    predicted, desirability = superscripted(predicted), superscripted(desirability)
+    low, high = (superscripted(v) for v in interval.strip("[]").split(", "))
+    assert low < predicted < high  # the 95 % prediction interval of a new run there
     best_coded = {f["name"]: coded(f, v)
                   for f, v in zip(STUDY["factors"][:3], settings, strict=True)}
     assert predicted == pytest.approx(628, rel=1e-3) and desirability > 0.99
@@ -569,3 +575,26 @@ def superscripted(text: str) -> float:
     mantissa, _, exponent = text.partition("×10")
     digits = exponent.translate(str.maketrans("⁻⁰¹²³⁴⁵⁶⁷⁸⁹", "-0123456789"))
     return float(mantissa) * 10.0 ** int(digits or 0)
+
+
+def test_the_optimisation_form_takes_the_goals_importance(guarded):
+    study = create(guarded, "/studies", {**STUDY, "name": "important stem",
+                                         "simulator": "external"})
+    design = create(guarded, f"/studies/{study['id']}/designs",
+                    {"kind": "box-behnken", "factors": ["A", "B", "C"]})
+    post_standin_results(guarded, design["id"], headers=AUTH)
+    analysis = guarded.post(f"{API}/designs/{design['id']}/analysis", headers=AUTH,
+                            params={"response": "Fb_N"}).json()
+    client = logged_in(guarded)
+    form = {"analysis_id": analysis["id"], "response": "Fb_N", "goal": "target",
+            "target": "520"}
+    refused = client.post(f"/designs/{design['id']}/optimise", data={**form, "importance": "9"})
+    assert refused.status_code == 422 and 'id="importance-error"' in refused.text
+    done = client.post(f"/designs/{design['id']}/optimise", data={**form, "importance": "5"})
+    assert done.status_code == 303, done.text
+    optimisation = guarded.get(f"{API}{done.headers['location']}", headers=AUTH).json()
+    assert optimisation["goals"][0]["importance"] == 5.0
+    page = client.get(done.headers["location"]).text
+    first = re.search(r'<table id="solutions">.*?<tbody>\s*<tr>(.*?)</tr>', page, re.S)[1]
+    low, high = optimisation["solutions"][0]["prediction_interval"]["Fb_N"]
+    assert "for a new run</th>" in page and f"{low:.4g}" in first and f"{high:.4g}" in first
