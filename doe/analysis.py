@@ -232,10 +232,13 @@ def optimize_responses(table: pd.DataFrame, goals: Sequence[dict], factors: Sequ
                        design: DesignKind = "auto", model: str | None = None,
                        levels: Sequence[Factor] | None = None, n_starts: int = 32,
                        seed: int = 0, max_solutions: int = 10, blocks: str | None = None,
-                       units: Units = "auto", near: dict[str, float] | None = None) -> dict:
+                       units: Units = "auto", near: dict[str, float] | None = None,
+                       bounds: dict[str, tuple[float, float]] | None = None) -> dict:
     """Fit a surface per response, then optimise the overall (Derringer–Suich) desirability
     of the ``goals``: each ``{"response", "goal" (target, maximize, minimize, in-range),
-    "target", "lower", "upper", "weight_lower", "weight_upper", "importance"}``.
+    "target", "lower", "upper", "weight_lower", "weight_upper", "importance"}``, within
+    the coded ``bounds`` of the factors constrained (Design-Expert's factor "in range"; the
+    design region [−1, +1] for the others).
 
     A goal's limits default to the observed range of its response, widened to include its
     target (Design-Expert's default); a target outside limits that were given is refused.
@@ -279,6 +282,7 @@ def optimize_responses(table: pd.DataFrame, goals: Sequence[dict], factors: Sequ
                            g.get("weight_lower", 1.0), g.get("weight_upper", 1.0),
                            g.get("importance", 3.0)))
     result = optimize({r: f.surface for r, f in fits.items()}, limits, factors=factors,
+                      bounds=bounds,
                       levels=next(iter(fits.values())).levels, n_starts=n_starts, seed=seed,
                       max_solutions=max_solutions, near=near)
     solutions = []

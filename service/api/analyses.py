@@ -8,6 +8,7 @@ import pandas as pd
 from fastapi import HTTPException
 
 from doe.analysis import analyze_table, optimize_responses
+from doe.coding import Factor
 from doe.errors import DataError, Problem
 from service.api.problems import found
 from service.workflows.design_factory import design_levels
@@ -46,6 +47,27 @@ def analyse_design(database: Database, design_id: int, response: str, model: str
     return {"id": analysis_id, **output}
 
 
+def coded_bounds(ranges: dict[str, dict], levels: list[Factor]) -> dict[str, tuple]:
+    """Factor constraints in actual units as coded bounds; DataError naming each range
+    that is no factor of the design or leaves its region [−1, +1]."""
+    by_name = {f.name: f for f in levels}
+    problems = [Problem(None, f"factors.{n}", "not a factor of the design")
+                for n in ranges if n not in by_name]
+    bounds = {}
+    for name, limits in ranges.items():
+        if name not in by_name:
+            continue
+        coded = sorted(float(by_name[name].to_coded(limits[k])) for k in ("lower", "upper"))
+        if coded[0] < -1 - 1e-9 or coded[1] > 1 + 1e-9:
+            problems.append(Problem(None, f"factors.{name}", f"[{limits['lower']:g}, "
+                                    f"{limits['upper']:g}] leaves the design's range "
+                                    f"[{by_name[name].low:g}, {by_name[name].high:g}]"))
+        bounds[name] = (max(coded[0], -1.0), min(coded[1], 1.0))
+    if problems:
+        raise DataError(problems)
+    return bounds
+
+
 def optimise_design(database: Database, design_id: int, body: dict) -> dict:
     """Settings that meet ``body``'s goals (overall desirability), ranked, in coded and
     actual units; stored as an analysis, returned with its id. HTTP 409 without results."""
@@ -66,7 +88,8 @@ def optimise_design(database: Database, design_id: int, body: dict) -> dict:
     levels = design_levels(design, studies.get_study(database, design["study_id"]))
     output = optimize_responses(table, body["goals"], design["factors"], kind, body["model"],
                                 levels, body["n_starts"], body["seed"], body["max_solutions"],
-                                units="coded")
+                                units="coded",
+                                bounds=coded_bounds(body.get("factors") or {}, levels))
     analysis_id = studies.store_analysis(database, design_id, "optimisation",
                                          {**body, **_versions(runs)}, output)
     return {"id": analysis_id, **output}

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 
-from fastapi import HTTPException
+from fastapi import HTTPException, Request
 from pydantic import BaseModel, ValidationError
 
 from doe.errors import DataError
@@ -26,6 +26,30 @@ def number_field(text: str, name: str, errors: dict[str, str]) -> float | None:
         errors[name] = "must be a finite number"
         return None
     return value
+
+
+async def form_fields(request: Request) -> dict[str, str]:
+    """The posted form's text fields, those a route does not name too (a dependency)."""
+    return {k: v for k, v in (await request.form()).items() if isinstance(v, str)}
+
+
+def factor_ranges(form: dict[str, str], errors: dict[str, str]) -> dict[str, dict]:
+    """An optimisation form's factor ranges (``range-NAME-lower``, ``range-NAME-upper``,
+    actual units) as the API's ``factors``: a factor with both limits blank is left free,
+    one with a single limit is a message in ``errors``."""
+    ranges: dict[str, dict] = {}
+    names = {k.split("-", 1)[1].rsplit("-", 1)[0] for k in form if k.startswith("range-")}
+    for name in sorted(names):
+        keys = {side: f"range-{name}-{side}" for side in ("lower", "upper")}
+        values = {side: number_field(form.get(key, ""), key, errors)
+                  for side, key in keys.items()}
+        given = [side for side, value in values.items() if value is not None]
+        if len(given) == 2:
+            ranges[name] = values
+        elif given:
+            missing = keys["upper" if given == ["lower"] else "lower"]
+            errors.setdefault(missing, "give both limits, or neither")
+    return ranges
 
 
 def field_errors(error: ValidationError, fields: tuple[str, ...]) -> dict[str, str]:

@@ -13,10 +13,10 @@ import base64
 import binascii
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 from urllib.parse import quote, urlsplit
 
-from fastapi import APIRouter, Form, HTTPException, Request, UploadFile
+from fastapi import APIRouter, Depends, Form, HTTPException, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse
 
 from dem_core.failure import MODES as FAILURE_MODES
@@ -30,7 +30,9 @@ from service.api.forms import (
     NEW_FACTOR_ROWS,
     STUDY_SECTIONS,
     design_request,
+    factor_ranges,
     field_errors,
+    form_fields,
     message_of,
     number_field,
     problem_fields,
@@ -350,22 +352,28 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
         return {**context, "view": view, "analysis": analysis}
 
     @router.post("/designs/{design_id}/optimise")
-    def optimise_form(request: Request, design_id: int, analysis_id: int = Form(...),
+    def optimise_form(request: Request, design_id: int,
+                      fields: Annotated[dict[str, str], Depends(form_fields)],
+                      analysis_id: int = Form(...),
                       response: str = Form(...), goal: str = Form(...),
                       target: str = Form(""), lower: str = Form(""), upper: str = Form(""),
                       importance: str = Form("3")):
-        """Optimise one response's goal (the API's optimisation, stored), then show it."""
+        """Optimise one response's goal within the factor ranges given (the API's
+        optimisation, stored), then show it."""
         require_login(request)
         same_origin(request)
         form = {"response": response, "goal": goal, "target": target, "lower": lower,
-                "upper": upper, "importance": importance}
+                "upper": upper, "importance": importance,
+                **{k: v for k, v in fields.items() if k.startswith("range-")}}
         errors: dict[str, str] = {}
         values = {k: number_field(form[k], k, errors)
                   for k in ("target", "lower", "upper", "importance")}
         goal_body = {"response": response, "goal": goal,
                      **{k: v for k, v in values.items() if v is not None}}
-        body, errors = validated(DesignOptimisationIn, {"goals": [goal_body]}, errors,
-                                 lambda e: field_errors(e, tuple(form)))
+        ranges = factor_ranges(form, errors)
+        body, errors = validated(DesignOptimisationIn,
+                                 {"goals": [goal_body], "factors": ranges}, errors,
+                                 lambda e: field_errors(e, (*form, "factors")))
         if body is not None and not errors:
             try:
                 output = optimise_design(database, design_id, body.model_dump())
@@ -373,7 +381,9 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
             except (DoeError, HTTPException) as err:
                 if isinstance(err, HTTPException) and err.status_code == 404:
                     raise
-                errors["goal"] = message_of(err)
+                ranged = isinstance(err, DataError) and all(
+                    (p.column or "").startswith("factors.") for p in err.problems)
+                errors["factors" if ranged else "goal"] = message_of(err)
         return render("analysis.html.j2", request, status_code=422, errors=errors, form=form,
                       **analysis_context(analysis_id))
 

@@ -184,11 +184,27 @@ class GoalIn(Strict):
         return self
 
 
+class FactorRangeIn(Strict):
+    """A factor's constraint in an optimisation, in actual units: its settings kept within
+    [lower, upper] (Design-Expert's factor goal "in range")."""
+
+    lower: Number
+    upper: Number
+
+    @model_validator(mode="after")
+    def _ordered(self) -> FactorRangeIn:
+        if not self.lower < self.upper:
+            raise ValueError(f"lower: {self.lower:g} must lie below upper {self.upper:g}")
+        return self
+
+
 class DesignOptimisationIn(Strict):
     """``POST /designs/{id}/optimisation``: goals for one or more responses (overall
-    desirability), the model, and the multistart search's size and seed."""
+    desirability), factor constraints (``factors``: name → range in actual units, within
+    the design's region), the model, and the multistart search's size and seed."""
 
     goals: list[GoalIn] = Field(min_length=1, max_length=10)
+    factors: dict[str, FactorRangeIn] = Field(default_factory=dict)
     model: Literal[MODELS] | None = None  # type: ignore[valid-type]
     n_starts: int = Field(default=32, ge=4, le=512)
     seed: Seed = 0

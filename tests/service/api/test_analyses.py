@@ -46,3 +46,28 @@ def test_the_optimisation_endpoint_meets_two_goals_by_overall_desirability(api, 
     missing = api.post(f"{API}/designs/{design['id']}/optimisation",
                        json={"goals": [{"response": "work_j", "goal": "maximize"}]})
     assert missing.status_code == 409
+
+
+def test_factor_constraints_keep_the_optimum_inside_their_ranges(api, request):
+    """Fb = 500 + 100·a − 40·b, maximised: at a = 1, b = −1 unconstrained (640 N); with A
+    at most 8.81e11 (a ≤ 0.5) and B at least 6.71e10 (b ≥ −0.5) at a = 0.5, b = −0.5,
+    500 + 50 + 20 = 570 N."""
+    design, _ = box_behnken_with_results(api, request.node.name)
+    url = f"{API}/designs/{design['id']}/optimisation"
+    goal = {"goals": [{"response": "Fb_N", "goal": "maximize"}], "model": "linear"}
+    free = api.post(url, json=goal).json()["solutions"][0]
+    assert free["predicted"]["Fb_N"] == pytest.approx(640.0, abs=0.1)
+    constrained = api.post(url, json={**goal, "factors": {
+        "A": {"lower": 5.81e11, "upper": 8.81e11}, "B": {"lower": 6.71e10, "upper": 9.71e10}}})
+    assert constrained.status_code == 200, constrained.text
+    best = constrained.json()["solutions"][0]
+    assert best["coded"]["A"] == pytest.approx(0.5, abs=1e-3)
+    assert best["coded"]["B"] == pytest.approx(-0.5, abs=1e-3)
+    assert best["predicted"]["Fb_N"] == pytest.approx(570.0, abs=0.1)
+    for body, field in (({"Z": {"lower": 0.0, "upper": 1.0}}, "factors.Z"),
+                        ({"A": {"lower": 5.81e11, "upper": 1.2e12}}, "factors.A")):
+        refused = api.post(url, json={**goal, "factors": body})
+        assert refused.status_code == 422, refused.text
+        assert field in {e["field"] for e in refused.json()["errors"]}
+    reversed_ = api.post(url, json={**goal, "factors": {"A": {"lower": 9e11, "upper": 6e11}}})
+    assert reversed_.status_code == 422 and "must lie below upper" in reversed_.text

@@ -577,14 +577,20 @@ def superscripted(text: str) -> float:
     return float(mantissa) * 10.0 ** int(digits or 0)
 
 
-def test_the_optimisation_form_takes_the_goals_importance(guarded):
-    study = create(guarded, "/studies", {**STUDY, "name": "important stem",
-                                         "simulator": "external"})
+def analysed_design(guarded, name: str, **params) -> tuple[dict, dict]:
+    """An external Box–Behnken design over A, B, C with the stand-in's results, and its
+    stored fit of Fb_N (``params``: the analysis's query)."""
+    study = create(guarded, "/studies", {**STUDY, "name": name, "simulator": "external"})
     design = create(guarded, f"/studies/{study['id']}/designs",
                     {"kind": "box-behnken", "factors": ["A", "B", "C"]})
     post_standin_results(guarded, design["id"], headers=AUTH)
     analysis = guarded.post(f"{API}/designs/{design['id']}/analysis", headers=AUTH,
-                            params={"response": "Fb_N"}).json()
+                            params={"response": "Fb_N", **params}).json()
+    return design, analysis
+
+
+def test_the_optimisation_form_takes_the_goals_importance(guarded):
+    design, analysis = analysed_design(guarded, "important stem")
     client = logged_in(guarded)
     form = {"analysis_id": analysis["id"], "response": "Fb_N", "goal": "target",
             "target": "520"}
@@ -598,3 +604,26 @@ def test_the_optimisation_form_takes_the_goals_importance(guarded):
     first = re.search(r'<table id="solutions">.*?<tbody>\s*<tr>(.*?)</tr>', page, re.S)[1]
     low, high = optimisation["solutions"][0]["prediction_interval"]["Fb_N"]
     assert "for a new run</th>" in page and f"{low:.4g}" in first and f"{high:.4g}" in first
+
+
+def test_the_optimisation_form_keeps_the_optimum_within_the_factor_ranges_given(guarded):
+    """Fb = 500 + 100·a − 40·b maximised with A from its low end to 8.81e11 (a ≤ 0.5): the
+    optimum is at a = 0.5; a range with one limit, or beyond the design's, is named."""
+    design, analysis = analysed_design(guarded, "ranged stem", model="linear")
+    client = logged_in(guarded)
+    page = client.get(f"/analyses/{analysis['id']}").text
+    assert 'name="range-A-lower"' in page and 'name="range-C-upper"' in page
+    form = {"analysis_id": analysis["id"], "response": "Fb_N", "goal": "maximize"}
+    one = client.post(f"/designs/{design['id']}/optimise",
+                      data={**form, "range-A-upper": "8.81e11"})
+    assert one.status_code == 422 and 'id="range-A-lower-error"' in one.text
+    beyond = client.post(f"/designs/{design['id']}/optimise",
+                         data={**form, "range-A-lower": "5.81e11", "range-A-upper": "2e12"})
+    assert beyond.status_code == 422 and 'id="factors-error"' in beyond.text
+    done = client.post(f"/designs/{design['id']}/optimise",
+                       data={**form, "range-A-lower": "5.81e11", "range-A-upper": "8.81e11",
+                             "range-B-lower": "", "range-B-upper": ""})
+    assert done.status_code == 303, done.text
+    best = guarded.get(f"{API}{done.headers['location']}", headers=AUTH).json()["solutions"][0]
+    assert best["coded"]["A"] == pytest.approx(0.5, abs=1e-3)
+    assert best["coded"]["B"] == pytest.approx(-1.0, abs=1e-3)
