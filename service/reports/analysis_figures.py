@@ -21,6 +21,7 @@ from doe.coding import Factor
 from doe.optimize import Goal
 from doe.surface import ResponseSurface
 from service.reports.equations import averaged_over_blocks, significant
+from service.workflows.calibration import DEFAULT_TOLERANCE_PERCENT
 
 GRID_POINTS = 41
 RUN_ORDER = "run (in run order)"
@@ -433,13 +434,30 @@ def ramp_figures(output: dict) -> list[Figure]:
     return figures
 
 
+def overlay_bands(output: dict) -> dict[str, tuple[float, float]]:
+    """Each goal's band on the overlay plot: its limits, or, for a target given without
+    limits (which then default to the observed range, shading almost everything), the
+    target ± the verification's default tolerance."""
+    given = {g["response"]: g for g in (output.get("inputs") or {}).get("goals") or []}
+    bands = {}
+    for goal in output["goals"]:
+        asked = given.get(goal["response"], {})
+        if goal["goal"] == "target" and asked and asked.get("lower") is None \
+                and asked.get("upper") is None:
+            half = abs(goal["target"]) * DEFAULT_TOLERANCE_PERCENT / 100
+            bands[goal["response"]] = (goal["target"] - half, goal["target"] + half)
+        else:
+            bands[goal["response"]] = (goal["lower"], goal["upper"])
+    return bands
+
+
 def analysis_figures(output: dict, levels: list[Factor], letters: dict[str, str],
                      units: dict[str, str], runs: list[dict],
                      target: float | None) -> list[Figure]:
     """Every figure the analysis supports, in the order a report shows them."""
     by_name = {f.name: f for f in levels}
     if "solutions" in output:
-        overlay = overlay_figure(output, by_name, letters, units)
+        overlay = overlay_figure(output, by_name, letters, units, overlay_bands(output))
         return [*ramp_figures(output), *([overlay] if overlay else [])]
     if output["design"] == "steepest-ascent":
         return [ascent_figure(output, target)]

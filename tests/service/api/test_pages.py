@@ -551,15 +551,17 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
     y, d = np.array(curve["x"]), np.array(curve["y"])
     assert y[np.argmax(d)] == pytest.approx(628, abs=(y[1] - y[0]))
     assert d.max() == pytest.approx(1.0, abs=0.02) and d.min() == 0.0
-    # the overlay shades exactly where the model, C at solution 1, lies inside the limits
+    # the overlay shades exactly where the model, C at solution 1, lies within the target
+    # ± 3 %: the form's limits were left blank (so the goal's are the observed range)
     optimum = http.get(f"{API}/analyses/{optimisation_id}", headers=AUTH).json()
     (goal,) = optimum["goals"]
+    assert goal["lower"] < 0.97 * 628 and goal["upper"] > 1.03 * 628
     shaded = overlay["data"][0]
     a, b = np.meshgrid(coded(STUDY["factors"][0], shaded["x"]),
                        coded(STUDY["factors"][1], shaded["y"]))
     at_grid = {"A": a, "B": b, "C": optimum["solutions"][0]["coded"]["C"]}
     predicted = polynomial(optimum["surfaces"]["Fb_N"], at_grid)
-    inside = (predicted >= goal["lower"]) & (predicted <= goal["upper"])
+    inside = (predicted >= 0.97 * 628) & (predicted <= 1.03 * 628)
     assert 0 < inside.sum() < inside.size
     assert (np.array(shaded["z"]) == inside).mean() > 0.995
 

@@ -198,3 +198,29 @@ def test_with_a_run_of_leverage_1_the_plots_show_raw_residuals_and_no_cooks_dist
         assert "undefined" in figures[name]["layout"]["yaxis"]["title"]["text"]
     normal = figures["normal-probability"]["data"][0]
     assert sorted(normal["x"]) == sorted(r["residual"] for r in output["diagnostics"])
+
+
+def test_a_target_without_limits_is_shaded_within_the_verifications_tolerance():
+    """A target of 520 given without limits: its limits default to the observed range,
+    but the overlay shades where ŷ lies within 520 ± 3 % (the verification's default
+    tolerance); a target with limits keeps them."""
+    design = box_behnken(["A", "B", "C"], center_points=3)
+    table = design.coded.copy()
+    table["y"] = known(table.A, table.B, table.C)
+    asked = [{"response": "y", "goal": "target", "target": 520.0}]
+    output = optimize_responses(table, asked, ["A", "B", "C"], "box-behnken", None, LEVELS,
+                                16, 0, 5, units="coded")
+    assert output["goals"][0]["lower"] == pytest.approx(table.y.min())
+    stored = {**output, "inputs": {"goals": asked}}
+    figure = next(json.loads(f.json) for f in
+                  analysis_figures(stored, LEVELS, LETTERS, UNITS, [], None)
+                  if f.name == "overlay")
+    names = {t["name"] for t in figure["data"]}
+    assert {"y lower 504.4", "y upper 535.6"} <= names
+    limited = [{**asked[0], "lower": 500.0, "upper": 540.0}]
+    output = optimize_responses(table, limited, ["A", "B", "C"], "box-behnken", None, LEVELS,
+                                16, 0, 5, units="coded")
+    figure = next(json.loads(f.json) for f in
+                  analysis_figures({**output, "inputs": {"goals": limited}}, LEVELS, LETTERS,
+                                   UNITS, [], None) if f.name == "overlay")
+    assert {"y lower 500", "y upper 540"} <= {t["name"] for t in figure["data"]}
