@@ -413,12 +413,12 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
                       changed=changed, **context)
 
     @router.post("/runs/{run_id}/correct")
-    async def correct_form(request: Request, run_id: int):
+    def correct_form(request: Request, run_id: int,
+                     form: Annotated[dict[str, str], Depends(form_fields)]):
         """Replace the run's result through the API's validation and code."""
         require_login(request)
         same_origin(request)
         context = run_context(run_id)
-        form = {k: v for k, v in (await request.form()).items() if isinstance(v, str)}
         errors: dict[str, str] = {}
         names = list((context["run"]["result"] or {"responses": {}})["responses"])
         responses = {n: number_field(form.get(f"response-{n}", ""), f"response-{n}", errors)

@@ -434,6 +434,12 @@ def ramp_figures(output: dict) -> list[Figure]:
     return figures
 
 
+def tolerance_band(target: float, tolerance_percent: float) -> tuple[float, float]:
+    """The target ± ``tolerance_percent`` of it, low end first."""
+    half = abs(target) * tolerance_percent / 100
+    return target - half, target + half
+
+
 def overlay_bands(output: dict) -> dict[str, tuple[float, float]]:
     """Each goal's band on the overlay plot: its limits, or, for a target given without
     limits (which then default to the observed range, shading almost everything), the
@@ -444,8 +450,7 @@ def overlay_bands(output: dict) -> dict[str, tuple[float, float]]:
         asked = given.get(goal["response"], {})
         if goal["goal"] == "target" and asked and asked.get("lower") is None \
                 and asked.get("upper") is None:
-            half = abs(goal["target"]) * DEFAULT_TOLERANCE_PERCENT / 100
-            bands[goal["response"]] = (goal["target"] - half, goal["target"] + half)
+            bands[goal["response"]] = tolerance_band(goal["target"], DEFAULT_TOLERANCE_PERCENT)
         else:
             bands[goal["response"]] = (goal["lower"], goal["upper"])
     return bands

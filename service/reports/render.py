@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from doe.analysis import jsonable
 from doe.coding import Factor
-from service.reports.analysis_figures import overlay_figure, ramp_figures
+from service.reports.analysis_figures import overlay_figure, ramp_figures, tolerance_band
 from service.reports.analysis_view import (
     STUDY_SECTIONS,
     analysis_view,
@@ -192,14 +192,14 @@ def box_behnken_views(study: dict, settings: dict, outputs: dict) -> dict:
                                 for s in optimum["solutions"]],
                   "notes": optimum["notes"]}
         view = analysis_view(solved, legend, levels, [], None)
-        tolerance = verification_tolerance(settings) / 100.0
-        band = tuple(sorted((aim * (1 - tolerance), aim * (1 + tolerance))))
+        tolerance = verification_tolerance(settings)
+        band = tolerance_band(aim, tolerance)
         letters = view["letters"]
         units = {f["name"]: f.get("unit") for f in legend}
         overlay = overlay_figure(solved, {f.name: f for f in levels}, letters, units,
                                  {response: band})
         view["figures"] = [*ramp_figures(solved), *([overlay] if overlay else [])]
-        view["band_percent"] = 100 * tolerance
+        view["band_percent"] = tolerance
         views["optimum"] = view
     return views
 
