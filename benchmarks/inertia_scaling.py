@@ -27,7 +27,7 @@ from service.runner.dem_simulator import dem_name
 TABLE1 = Path(__file__).resolve().parents[1] / "service" / "seed_paper" / \
     "table1_pb_factor_levels.csv"
 
-# The paper campaign's corrected optimum (README, "The paper-resolution campaign"); the
+# The paper campaign's corrected optimum (docs/campaigns.md, "The paper-resolution campaign"); the
 # other four factors sit at the midpoints of the seed's Table 1.
 CORRECTED_OPTIMUM = {"core_core.critical_normal_stress": 8.31e7,
                      "core_core.shear_stiffness": 5.80e10,

@@ -57,7 +57,7 @@ MAX_SLOWDOWN = 8.0
 BENDING_MODAL_MASS = 48.0 / math.pi**4
 AXIAL_MODAL_MASS = 4.0 / math.pi**2
 # First guesses of an automatic speed, by rig (m/s): the seed's stem at the paper
-# resolution peaks 14–17 periods in at 0.5 m/s in bending (README, convergence table).
+# resolution peaks 14–17 periods in at 0.5 m/s in bending (docs/engine.md, convergence table).
 FIRST_SPEED_M_S = {"three-point-bending": 0.5, "tension": 0.2, "compression": 0.2,
                    "shear": 0.2}
 

@@ -3,7 +3,7 @@
 Both functions take a numeric run table (factor columns in coded units, or in
 actual units when ``levels`` are given), run the design-integrity check first,
 then the analysis the design calls for, and return JSON-ready dicts whose keys
-are documented in the README.
+are documented in docs/statistics.md.
 """
 
 from __future__ import annotations

@@ -2,10 +2,10 @@
 
 One row per run: ``run_id``, ``run_order``, ``std_order``, ``seed`` and ``state``; every
 factor in actual units with its unit in the header (``A [N/m^3]``); every design factor
-in coded units (``A (coded)``); and a column per expected response, empty until a result
-is stored; an external design's sheet ends with a ``failure_mode`` column. The sheet is
-written as CSV (formula-safe, :mod:`service.reports.spreadsheet`)
-or as ``.xlsx`` (openpyxl).
+in coded units (``A (coded)``); and a column per expected response, with the SI unit its
+name ends in (``peak_force_n [N]``), empty until a result is stored; an external
+design's sheet ends with a ``failure_mode`` column. The sheet is written as CSV
+(formula-safe, :mod:`service.reports.spreadsheet`) or as ``.xlsx`` (openpyxl).
 
 An upload is the same sheet with responses filled in, as a raw body or a multipart file,
 CSV (comma, semicolon or tab; a decimal comma with semicolons, where a comma cannot be a
@@ -53,6 +53,8 @@ RESULTS_BODY = {"required": True, "content": {
     XLSX_MEDIA_TYPE: {"schema": {"type": "string", "format": "binary"}},
     "multipart/form-data": {"schema": {"type": "object", "required": ["file"], "properties": {
         "file": {"type": "string", "format": "binary"}}}}}}
+NAME_UNITS = {"n": "N", "m": "m", "s": "s", "j": "J", "pa": "Pa", "kg": "kg", "w": "W",
+              "n_per_m": "N/m", "n_m": "N·m", "pa_s": "Pa·s", "m_per_s": "m/s"}
 _DECIMAL_COMMA = re.compile(r"^[+-]?\d+,\d*([eE][+-]?\d+)?$")
 
 
@@ -116,6 +118,22 @@ def actual_header(name: str, unit: str | None) -> str:
     return f"{name} [{unit}]" if unit else name
 
 
+def response_unit(name: str) -> str | None:
+    """The SI unit a response's name ends in (``peak_force_n``: N, ``stiffness_n_per_m``:
+    N/m), or None when its last word names no unit."""
+    words = name.lower().split("_")
+    for length in (3, 2, 1):
+        unit = NAME_UNITS.get("_".join(words[-length:])) if len(words) > length else None
+        if unit:
+            return unit
+    return None
+
+
+def response_header(name: str) -> str:
+    """The header of a response's column: its name and the unit its name ends in."""
+    return actual_header(name, response_unit(name))
+
+
 def coded_header(name: str) -> str:
     """The header of a design factor's coded values."""
     return f"{name} (coded)"
@@ -131,7 +149,8 @@ def sheet_rows(design: dict, study: dict, runs: list[dict], responses: list[str]
     coded = list(design["factors"])
     mode_column = [FAILURE_MODE_COLUMN] if design.get("external") else []
     rows: list[list] = [[*ID_COLUMNS, *[actual_header(n, units.get(n)) for n in factors],
-                         *[coded_header(n) for n in coded], *responses, *mode_column]]
+                         *[coded_header(n) for n in coded], *map(response_header, responses),
+                         *mode_column]]
     for run in runs:
         stored = run.get("responses") or {}
         mode = [(modes or {}).get(run["id"]) or ""] if mode_column else []
@@ -309,19 +328,23 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
     factors = list(runs[0]["actual"]) if runs else []
     actual_columns = {c: n for n in factors for c in (actual_header(n, units.get(n)), n)}
     coded_columns = {coded_header(n): n for n in design["factors"]}
+    response_columns = {c: r for r in responses for c in (response_header(r), r)}
     names = [str(c) for c in raw.columns]
     problems = [Problem(None, n, "column name appears more than once")
                 for n in sorted({n for n in names if names.count(n) > 1})]
+    named = [response_columns[c] for c in dict.fromkeys(names) if c in response_columns]
+    problems += [Problem(None, r, "the response has two columns, with and without its unit")
+                 for r in sorted({r for r in named if named.count(r) > 1})]
     unknown = [c for c in names if c not in ID_COLUMNS and c != FAILURE_MODE_COLUMN
                and c not in actual_columns
-               and c not in coded_columns and c not in responses]
+               and c not in coded_columns and c not in response_columns]
     problems += [Problem(None, c, "not a column of the run sheet: declare it as a response "
                                   "(?responses=NAME) to upload it") for c in unknown]
     key = "run_id" if "run_id" in names else "run_order" if "run_order" in names else None
     if key is None:
         problems.append(Problem(None, "run_id", "the sheet needs a run_id (or run_order) "
                                                 "column to match rows to runs"))
-    filled_columns = [c for c in names if c in responses]
+    filled_columns = [c for c in names if c in response_columns]
     if not filled_columns:
         problems.append(Problem(None, None, f"no response column; expected one of "
                                             f"{responses or 'the declared responses'}"))
@@ -359,7 +382,7 @@ def sheet_results(raw: pd.DataFrame, design: dict, study: dict, runs: list[dict]
                 if reason:
                     problems.append(Problem(i, column, f"{run_name(run)}: {reason}"))
         values = {c: _number(row[c], i, c, problems) for c in filled_columns}
-        given = {c: v for c, v in values.items() if v is not None}
+        given = {response_columns[c]: v for c, v in values.items() if v is not None}
         mode = _failure_mode(row.get(FAILURE_MODE_COLUMN), i, problems)
         if mode is not None and given:
             modes[run["id"]] = mode

@@ -257,20 +257,25 @@ def _axis(name: str, letters: dict[str, str], units: dict[str, str]) -> str:
 
 def surface_figure(output: dict, levels: dict[str, Factor], letters: dict[str, str],
                    units: dict[str, str]) -> Figure:
-    """The 3-D response surface over the leading pair in actual units."""
+    """The 3-D response surface over the leading pair in actual units. Its axes carry the
+    factors' letters and units, short enough for the 3-D scene to show whole at any camera
+    angle; the title names the factors in full."""
     pair = leading_pair(output)
     x, y, z = _grid(output, levels, pair)
     figure = go.Figure([go.Surface(x=listed(x), y=listed(y), z=listed(z), colorscale="Viridis",
                                    colorbar={"title": output["response"]})])
-    figure.update_layout(title=f"Response surface of {output['response']}: "
-                               f"{letters[pair[0]]} and {letters[pair[1]]}, others at the "
-                               "centre", height=520, margin={"t": 50},
-                         scene={"xaxis": {"title": _axis(pair[0], letters, units),
-                                          "exponentformat": "power"},
-                                "yaxis": {"title": _axis(pair[1], letters, units),
-                                          "exponentformat": "power"},
-                                "zaxis": {"title": output["response"]}})
-    return Figure("surface", figure.layout.title.text, plotly.io.to_json(figure))
+    title = (f"Response surface of {output['response']}: {letters[pair[0]]} and "
+             f"{letters[pair[1]]}, others at the centre")
+    named = "; ".join(_axis(name, letters, units) for name in pair)
+    short = {name: letters[name] + (f" [{units[name]}]" if units.get(name) else "")
+             for name in pair}
+    figure.update_layout(title=f"{title}<br><sub>{named}</sub>", height=560,
+                         margin={"t": 80, "l": 10, "r": 10, "b": 10},
+                         scene={"xaxis": {"title": short[pair[0]], "exponentformat": "power"},
+                                "yaxis": {"title": short[pair[1]], "exponentformat": "power"},
+                                "zaxis": {"title": output["response"]},
+                                "camera": {"eye": {"x": 1.7, "y": 1.7, "z": 1.1}}})
+    return Figure("surface", title, plotly.io.to_json(figure))
 
 
 def pareto_figure(output: dict, letters: dict[str, str]) -> Figure:

@@ -3,10 +3,10 @@
 # bending force, and the seed's 8 bond parameters over its own Table 1 ranges.
 #
 # Bond radius ratio λ = 2.26: dem_core gives the seed's published optimum 635 N at this
-# resolution with it, as EDEM gave 628 N (README, "Bond radius ratio"); with λ = 1 the same
+# resolution with it, as EDEM gave 628 N (docs/engine.md, "Bond radius ratio"); with λ = 1 the same
 # numbers give 134 N.
 #
-# Multi-fidelity plan (README, "Paper-resolution campaign"): the Plackett–Burman screening
+# Multi-fidelity plan (docs/campaigns.md, "The paper-resolution campaign"): the Plackett–Burman screening
 # at the coarse resolution (2/1 mm) on 2 packings, the steepest-ascent path and the
 # Box–Behnken surface at the fast one (1.4/0.7 mm), the surface in three orthogonal blocks
 # of nine runs, one packing each, and the verification at the paper resolution: first the

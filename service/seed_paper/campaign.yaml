@@ -4,7 +4,7 @@
 # The skin's ranges are Table 1's. The core's four ranges are Table 1's times 4.75: with
 # λ = 1 the seed's published optimum gives 132 N at this resolution, a fifth of the 628 N
 # EDEM gave, and the failure force of a flexural failure scales with the core's strength
-# (README, "Bond radius ratio", for the λ that would carry EDEM's numbers over instead).
+# (docs/engine.md, "Bond radius ratio", for the λ that would carry EDEM's numbers over instead).
 # The verification also runs an axial tension test on the calibration packings, a validation
 # test in another rig. The seed prints its tension results only as relative errors (Table 8),
 # not as forces, so the 150 N measured here is a placeholder: the demo shows the validation

@@ -211,7 +211,7 @@ def test_6_gross_sliding_with_damping_follows_rigid_body_theory(material):
 @pytest.mark.parametrize("material, largest_x", [("aluminium_alloy", 25.0), ("nylon", 5.0)])
 def test_6_micro_slip_matches_the_paper(material, largest_x):
     """The paper's curve within ±0.05 in β. Past x = 5 its nylon curve flattens at −0.12
-    while ours goes on falling like its aluminium curve (README, "The DEM engine")."""
+    while ours goes on falling like its aluminium curve (docs/engine.md)."""
     for x, reference in CHUNG["test_6"]["beta_curves"][material]:
         if 0.9 < x <= largest_x:
             assert beta_of_test_6(material, x) == pytest.approx(reference, abs=MICRO_SLIP_BETA)

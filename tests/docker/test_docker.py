@@ -107,11 +107,11 @@ def test_the_compose_services_use_the_clis_commands_and_consistent_addresses(com
         assert "cache:/var/cache/bondcal" in services[name]["volumes"]
 
 
-def test_every_variable_of_the_compose_file_is_documented_in_the_readme():
+def test_every_variable_of_the_compose_file_is_documented_in_the_deployment_guide():
     text = (DOCKER / "compose.yaml").read_text()
     names = {m.group(1) for m in VARIABLE.finditer(text)}
-    readme = (ROOT / "README.md").read_text()
-    assert names and all(f"`{name}`" in readme for name in names), names
+    guide = (ROOT / "docs" / "deployment.md").read_text()
+    assert names and all(f"`{name}`" in guide for name in names), names
 
 
 @pytest.mark.slow

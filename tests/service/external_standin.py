@@ -7,9 +7,10 @@ the responses from :func:`tests.service.standin.campaign_surface` evaluated at t
 actual factor values and seed (with the design's rig overrides: a validation test), and
 uploads the file as a spreadsheet user would save it.
 The format rotates with the stage, as different users' spreadsheets would: comma CSV,
-semicolon CSV with decimal commas, and .xlsx. It exits when the campaign ends (0 if it
-succeeded), or, with ``--stop-at``, as soon as that stage awaits results (uploading
-nothing for it). It rides out a service restart by retrying for up to 120 s.
+semicolon CSV with decimal commas, .xlsx, and a CSV as Excel saves it (its General format:
+factors and responses rounded to 11 characters, decimal commas). It exits when the
+campaign ends (0 if it succeeded), or, with ``--stop-at``, as soon as that stage awaits
+results (uploading nothing for it). It rides out a service restart by retrying for up to 120 s.
 """
 
 from __future__ import annotations
@@ -25,10 +26,12 @@ import httpx
 import openpyxl
 
 from service.runner.simulation import SimulationRequest
+from tests.service.excel import saved_by_excel
 from tests.service.standin import campaign_surface
 
 FORMATS = {"screening": "comma", "ascent": "semicolon", "box-behnken": "xlsx",
-           "verification": "semicolon"}
+           "verification": "excel"}
+EXCEL_WIDTH = 11  # characters of a column as Excel's General format fills it
 UNIT = re.compile(r"^(?P<name>.+?) \[.*\]$")
 RETRY_S = 120.0
 
@@ -61,7 +64,9 @@ def simulate_rows(header: list, rows: list[list], responses: list[str], override
     the design's overrides (a validation test's rig); the stand-in specimen always
     breaks, in the mode the surface reports (the sheet's ``failure_mode``). A run whose
     responses are stored stays as it is."""
-    factors = {j: factor_name(str(h)) for j, h in enumerate(header) if factor_name(str(h))}
+    names = [factor_name(str(h)) or str(h) for h in header]  # a response's unit dropped
+    factors = {j: name for j, (h, name) in enumerate(zip(header, names, strict=True))
+               if factor_name(str(h)) and name not in responses}
     seed_column = header.index("seed")
     filled = []
     for row in rows:
@@ -70,10 +75,10 @@ def simulate_rows(header: list, rows: list[list], responses: list[str], override
         output = campaign_surface(request, lambda fraction: None)
         values = {**output.responses, "failed": 1.0,
                   "failure_mode": output.curve["diagnostics"]["failure"]["mode"]}
-        new = all(cell in ("", None) for h, cell in zip(header, row, strict=True)
+        new = all(cell in ("", None) for h, cell in zip(names, row, strict=True)
                   if h in responses)
         filled.append([values[h] if new and h in [*responses, "failure_mode"] else cell
-                       for h, cell in zip(header, row, strict=True)])
+                       for h, cell in zip(names, row, strict=True)])
     return filled
 
 
@@ -121,6 +126,10 @@ def fill_and_upload(base: str, waiting: dict, stage: str) -> None:
     if form == "xlsx":
         sheet = patient("GET", base + waiting["sheet_xlsx_url"]).content
         body = filled_xlsx(sheet, waiting["responses"], waiting["overrides"])
+    elif form == "excel":
+        sheet = patient("GET", base + waiting["sheet_url"]).text
+        filled = filled_csv(sheet, waiting["responses"], waiting["overrides"], semicolons=False)
+        body = saved_by_excel(filled.decode(), EXCEL_WIDTH).encode()
     else:
         sheet = patient("GET", base + waiting["sheet_url"]).text
         body = filled_csv(sheet, waiting["responses"], waiting["overrides"],

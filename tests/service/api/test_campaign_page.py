@@ -9,6 +9,8 @@ import re
 import openpyxl
 import pytest
 
+from service.cli.campaigns import load_campaign_file
+from service.cli.demo import SEED_DATA
 from tests.service.inprocess import app_client
 from tests.service.workflows.test_calibration import CAMPAIGN, STUDY, SURFACE, wait_campaign
 
@@ -83,6 +85,26 @@ def test_a_waiting_external_campaign_lists_each_sheet_with_its_links(censoring):
         "stage's runs are done and analysed. The campaign is now at stage screening.")
     assert '<p id="seed-note">Seed: the run&#39;s packing' in upload.text
     assert "EDEM particle factory" in upload.text
+
+
+def test_the_example_external_campaign_file_waits_for_its_first_sheet(censoring):
+    """service/seed_paper/campaign-external.yaml, read as ``bondcal calibrate`` reads it,
+    starts a campaign whose screening sheet asks for what the file's comments say."""
+    client = censoring
+    study, settings = load_campaign_file(SEED_DATA / "campaign-external.yaml")
+    assert study["simulator"] == "external"
+    created_study = client.post(f"{API}/studies", json=study)
+    assert created_study.status_code == 201, created_study.text
+    created = client.post(f"{API}/studies/{created_study.json()['id']}/campaigns",
+                          json=settings)
+    assert created.status_code == 201, created.text
+    waiting = wait_campaign(client, created.json()["id"],
+                            lambda c: c["state"] == "awaiting_results")
+    [sheet] = waiting["awaiting_results"]
+    assert waiting["stage"] == "screening" and sheet["runs_waiting"] == 12 * 2
+    header = client.get(f"{API}{sheet['sheet_url'].split(API, 1)[-1]}").text.splitlines()[0]
+    assert header.split(",")[-3:] == ["peak_force_n [N]", "failed", "failure_mode"]
+    assert len(header.split(",")) == 5 + 8 + 8 + 3
 
 
 def test_a_campaign_s_page_while_it_runs_and_once_it_failed(censoring):

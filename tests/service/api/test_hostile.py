@@ -314,7 +314,7 @@ SEED_BODIES = {
 @pytest.mark.parametrize("kind", [*SEED_BODIES, "optimisation"])
 def test_every_seed_takes_the_same_bound_and_a_larger_one_is_422_naming_it(api, request,
                                                                            kind):
-    """One rule for seeds, as the README's error table says: [0, 2⁶³ − 1]."""
+    """One rule for seeds, as docs/api.md's error table says: [0, 2⁶³ − 1]."""
     if kind == "optimisation":
         design, _ = box_behnken_with_results(api, request.node.name)
     else:

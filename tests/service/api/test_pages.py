@@ -5,6 +5,7 @@ with no console error and no request leaving the host."""
 
 import io
 import re
+import time
 
 import httpx
 import numpy as np
@@ -87,8 +88,8 @@ def fill_sheet(csv: bytes, rows: slice = slice(None), noise_n: float = 0.0) -> b
     sheet = pd.read_csv(io.BytesIO(csv))
     force = plane_n(sheet["A (coded)"], sheet["B (coded)"], sheet["C (coded)"]) \
         + noise_n * np.random.default_rng(7).standard_normal(len(sheet))
-    sheet["Fb_N"] = None
-    sheet.loc[sheet.index[rows], "Fb_N"] = force[rows]
+    sheet["Fb_N [N]"] = None
+    sheet.loc[sheet.index[rows], "Fb_N [N]"] = force[rows]
     return sheet.to_csv(index=False).encode()
 
 
@@ -178,7 +179,7 @@ def test_the_upload_preview_stores_nothing_until_asked(guarded, external):
     assert 'id="store"' not in again.text
     # a sheet that contradicts a stored result links that run's page, where it is corrected
     changed = pd.read_csv(io.BytesIO(sheet))
-    changed.loc[0, "Fb_N"] += 1.0
+    changed.loc[0, "Fb_N [N]"] += 1.0
     conflict = client.post(f"/designs/{design['id']}/upload", files={
         "sheet": ("changed.csv", changed.to_csv(index=False).encode(), "text/csv")})
     run_id, order = int(changed.loc[0, "run_id"]), int(changed.loc[0, "run_order"])
@@ -193,12 +194,12 @@ def test_a_bad_sheet_is_previewed_with_its_problems_and_no_store_button(guarded,
     text = filled_sheet(guarded, design["id"]).decode()
     header, first, *rest = text.splitlines()
     cells = first.split(",")
-    cells[header.split(",").index("Fb_N")] = "lots"
+    cells[header.split(",").index("Fb_N [N]")] = "lots"
     bad = "\n".join([header, ",".join(cells), *rest]).encode()
     reply = logged_in(guarded).post(f"/designs/{design['id']}/upload",
                                     files={"sheet": ("bad.csv", bad, "text/csv")})
     assert reply.status_code == 422
-    assert re.search(r"column Fb_N: .*lots", reply.text), reply.text
+    assert re.search(r"column Fb_N \[N\]: .*lots", reply.text), reply.text
     assert 'id="store"' not in reply.text
     # the corrected sheet is picked on this page, not after going back to the design
     assert f'<form method="post" action="/designs/{design["id"]}/upload"' in reply.text
@@ -383,9 +384,11 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
     """Log in; create a study and an external Box–Behnken design through the forms;
     download its run sheet, fill it in, upload it through the file field, preview and
     store it; analyse it, with the figures checked by their data, and optimise to the
-    target; watch a simulated design finish live through the event stream; open the API
-    docs (Swagger UI). Each page: no console error, no request off the host, a screenshot
-    in test-artifacts/."""
+    target; correct a result on its run's page; run confirmation runs at the optimum and
+    upload their sheet for the confirmation table; download a waiting external campaign's
+    sheet from its page; watch a simulated design finish live through the event stream;
+    open the API docs (Swagger UI). Each page: no console error, no request off the host,
+    a screenshot in test-artifacts/."""
     from selenium.common.exceptions import StaleElementReferenceException
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import Select, WebDriverWait
@@ -465,6 +468,8 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
         check(driver, "analysis")
         driver.execute_script("document.getElementById('figure-contour').scrollIntoView()")
         assert screenshot(driver, "pages-analysis-contour").stat().st_size > 5_000
+        driver.execute_script("document.getElementById('figure-surface').scrollIntoView()")
+        assert screenshot(driver, "pages-analysis-surface").stat().st_size > 5_000
         driver.find_element(By.CSS_SELECTOR, "#optimise button").click()
         wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, "#figure-ramp-Fb_N .main-svg"))
         best = [c.text for c in driver.find_elements(By.CSS_SELECTOR,
@@ -500,6 +505,62 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
         run_id = int(driver.current_url.split("/runs/")[1].split("?")[0])
         check(driver, "run-corrected")
 
+        # confirmation runs at the best solution, from the optimisation's page: a design
+        # of their own, awaiting results, whose sheet uploads as any other
+        driver.get(f"{server}/analyses/{optimisation_id}")
+        runs_field = driver.find_element(By.ID, "runs")
+        runs_field.clear()
+        runs_field.send_keys("3")
+        driver.find_element(By.CSS_SELECTOR, "#confirm button").click()
+        wait.until(lambda d: re.fullmatch(rf"{server}/designs/\d+", d.current_url))
+        confirmation_id = int(driver.current_url.rsplit("/", 1)[1])
+        assert driver.find_element(By.TAG_NAME, "h1").text.endswith(": confirmation runs")
+        assert "Confirmation runs of analysis" in driver.find_element(By.ID,
+                                                                        "confirmation").text
+        waiting = [r.text for r in driver.find_elements(By.CSS_SELECTOR, "#runs tbody tr")]
+        assert len(waiting) == 3 and all("awaiting results" in s for s in waiting)
+        check(driver, "confirmation-waiting")
+        driver.find_element(By.LINK_TEXT, "CSV").click()
+        downloaded = downloads / f"design-{confirmation_id}-runs.csv"
+        wait.until(lambda d: downloaded.exists() and not list(downloads.glob("*.crdownload")))
+        sheet = tmp_path / "confirmation.csv"
+        sheet.write_bytes(fill_sheet(downloaded.read_bytes()))
+        driver.find_element(By.ID, "sheet").send_keys(str(sheet))
+        driver.find_element(By.CSS_SELECTOR, "form.fields button").click()
+        wait.until(lambda d: d.find_elements(By.ID, "store"))
+        driver.find_element(By.ID, "store").click()
+        wait.until(lambda d: d.find_elements(By.ID, "confirmation-table"))
+        confirmation_row = [c.text for c in driver.find_elements(
+            By.CSS_SELECTOR, "#confirmation-table tbody td")]
+        check(driver, "confirmation-table")
+
+        # a waiting external campaign, reached from the studies list: its sheet downloads
+        # from the campaign's page, which links the design's upload form
+        campaign_study = create(http, "/studies", {**STUDY, "name": "journey campaign stem",
+                                                   "simulator": "external"})
+        campaign = create(http, f"/studies/{campaign_study['id']}/campaigns",
+                          {"response": "Fb_N", "target": 628.0, "specimens": 2, "seed": 3})
+        deadline = time.monotonic() + 60
+        while http.get(f"{API}/campaigns/{campaign['id']}", headers=AUTH).json()[
+                "state"] != "awaiting_results" and time.monotonic() < deadline:
+            time.sleep(0.2)
+        driver.get(f"{server}/")
+        driver.find_element(By.LINK_TEXT, "journey campaign stem").click()
+        driver.find_element(By.CSS_SELECTOR, f"a[href='/campaigns/{campaign['id']}']").click()
+        wait.until(lambda d: d.find_elements(By.ID, "state"))
+        assert driver.find_element(By.ID, "state").text == "awaiting_results"
+        check(driver, "campaign-waiting")
+        driver.find_element(By.LINK_TEXT, "CSV sheet").click()
+        wait.until(lambda d: len(list(downloads.glob("design-*-runs.csv"))) == 3
+                   and not list(downloads.glob("*.crdownload")))
+        (campaign_sheet,) = set(downloads.glob("design-*-runs.csv")) - {
+            downloads / f"design-{design_id}-runs.csv", downloaded}
+        campaign_header = campaign_sheet.read_text().splitlines()[0].split(",")
+        driver.find_element(By.CSS_SELECTOR, "a.upload").click()
+        wait.until(lambda d: d.find_elements(By.ID, "upload"))
+        assert "campaign" in driver.find_element(By.ID, "campaign-place").text
+        check(driver, "campaign-sheet-upload")
+
         running = create(http, f"/studies/{simulated['id']}/designs",
                          {"kind": "box-behnken", "factors": ["A", "B", "C", "H"]})
         driver.get(f"{server}/designs/{running['id']}")
@@ -519,6 +580,20 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
     assert problems == {name: {"errors": [], "off_host": []} for name in problems}
     assert http.get(f"{API}/runs/{run_id}", headers=AUTH).json()["result"]["responses"] == {
         "Fb_N": corrected}
+    # the confirmation table as the page shows it is the API's, and the plane behind the
+    # sheets confirms the fitted optimum
+    table = http.get(f"{API}/designs/{confirmation_id}/confirmation", headers=AUTH).json()
+    assert confirmation_row[0] == "Fb_N" and confirmation_row[3] == "3"
+    assert superscripted(confirmation_row[5]) == pytest.approx(table["data_mean"], rel=1e-3)
+    assert table["pi_low"] < table["data_mean"] < table["pi_high"]
+    assert confirmation_row[-1] == "yes" and table["confirmed"]
+    # the campaign's screening sheet: an 8-run Plackett–Burman on 2 packings, asking for
+    # the response with its unit, failed and failure_mode
+    assert campaign_header[-3:] == ["Fb_N [N]", "failed", "failure_mode"]
+    (waiting,) = http.get(f"{API}/campaigns/{campaign['id']}",
+                          headers=AUTH).json()["awaiting_results"]
+    assert len(campaign_sheet.read_text().strip().splitlines()) == 1 + waiting[
+        "runs_waiting"] == 1 + 8 * 2
     # the design's report: the analysis and the optimisation, every figure drawn, every
     # table within the page
     assert drawn == len(report_figures) and overflowing == []

@@ -7,7 +7,9 @@ import io
 import openpyxl
 import pytest
 
+from service.api.runsheets import response_unit
 from tests.service.api.contract import API
+from tests.service.excel import excel_general, saved_by_excel
 from tests.service.server import STUDY
 
 
@@ -31,7 +33,7 @@ def sheet(api, design, fmt="csv", **params):
 def fill_csv(text: str, value_of, delimiter=",", decimal=".") -> str:
     """The downloaded CSV with ``Fb_N`` filled in, re-written as a spreadsheet would."""
     rows = list(csv.reader(io.StringIO(text)))
-    column = rows[0].index("Fb_N")
+    column = rows[0].index("Fb_N [N]")
     out = io.StringIO()
     writer = csv.writer(out, delimiter=delimiter, lineterminator="\r\n")
     writer.writerow(rows[0])
@@ -52,7 +54,7 @@ def test_the_sheet_has_ids_state_actual_with_units_coded_and_empty_responses(api
     header, *rows = list(csv.reader(io.StringIO(sheet(api, design).text)))
     assert header == ["run_id", "run_order", "std_order", "seed", "state", "A [N/m^3]",
                       "B [N/m^3]", "C [Pa]", "H [Pa]", "A (coded)", "B (coded)", "C (coded)",
-                      "Fb_N", "failure_mode"]
+                      "Fb_N [N]", "failure_mode"]
     assert len(rows) == 15 and all(r[4] == "queued" and r[-2:] == ["", ""] for r in rows)
     runs = {r["id"]: r for r in
             api.get(f"{API}/designs/{design['id']}/runs").json()["items"]}
@@ -85,7 +87,7 @@ def test_the_filled_xlsx_uploads_as_multipart_and_empty_rows_wait(api, request):
         f'attachment; filename="design-{design["id"]}-runs.xlsx"'
     book = openpyxl.load_workbook(io.BytesIO(downloaded.content))
     rows = list(book.active.iter_rows())
-    column = [c.value for c in rows[0]].index("Fb_N")
+    column = [c.value for c in rows[0]].index("Fb_N [N]")
     filled = [row[0].value for row in rows[1:6]]
     for row in rows[1:6]:
         row[column].value = 700.0 + row[0].value
@@ -154,9 +156,33 @@ def test_a_changed_result_in_a_reupload_is_409_and_nothing_is_stored(api, reques
 def test_the_design_declares_its_responses_for_the_sheet(api, request):
     design = external_design(api, request, responses=["Fb_N", "work_j"])
     header = sheet(api, design).text.splitlines()[0].split(",")
-    assert header[-3:] == ["Fb_N", "work_j", "failure_mode"]
+    assert header[-3:] == ["Fb_N [N]", "work_j [J]", "failure_mode"]
     extra = sheet(api, design, responses="d_m").text.splitlines()[0].split(",")
-    assert extra[-4:] == ["Fb_N", "work_j", "d_m", "failure_mode"]
+    assert extra[-4:] == ["Fb_N [N]", "work_j [J]", "d_m [m]", "failure_mode"]
+
+
+@pytest.mark.parametrize("name, unit", [("peak_force_n", "N"), ("Fb_N", "N"),
+                                        ("initial_stiffness_n_per_m", "N/m"),
+                                        ("work_to_failure_j", "J"), ("shear_stress_pa", "Pa"),
+                                        ("ratio", None), ("n", None), ("spin_rad", None)])
+def test_a_response_s_unit_is_the_si_unit_its_name_ends_in(name, unit):
+    assert response_unit(name) == unit
+
+
+def test_a_response_column_without_its_unit_uploads_but_not_both_forms(api, request):
+    design = external_design(api, request)
+    body = fill_csv(sheet(api, design).text, lambda run_id: 600.5 + run_id)
+    bare = body.replace("Fb_N [N]", "Fb_N", 1)
+    assert api.post(f"{API}/designs/{design['id']}/results", content=bare).status_code == 200
+    assert set(stored(api, design).values()) == {600.5 + r for r in stored(api, design)}
+    rows = list(csv.reader(io.StringIO(body)))
+    column = rows[0].index("Fb_N [N]")
+    both = "\r\n".join(",".join([*row, "Fb_N" if i == 0 else row[column]])
+                        for i, row in enumerate(rows))
+    refused = api.post(f"{API}/designs/{design['id']}/results", content=both)
+    assert refused.status_code == 422
+    assert {"field": "Fb_N", "run": None, "message": "the response has two columns, with "
+            "and without its unit"} in refused.json()["errors"]
 
 
 def test_a_design_that_contradicts_its_study_simulator_is_refused(api, request):
@@ -251,40 +277,6 @@ def test_an_unknown_query_parameter_is_refused_naming_it_and_nothing_is_stored(a
     assert set(stored(api, design).values()) == {None}
     listing = api.get(f"{API}/studies", params={"limit": "5", "page": "2"})
     assert listing.status_code == 422 and listing.json()["errors"][0]["field"] == "page"
-
-
-def excel_general(cell: str, width: int) -> str:
-    """A number as Excel's General format shows it in a column ``width`` characters wide,
-    which is what Excel writes when it saves the sheet as CSV: as it is if it fits, else
-    rounded to fit (scientific, ``4.52318E+12``, for a number too long either way)."""
-    value = float(cell)
-    integer = str(round(value))
-    if len(integer) <= width:
-        decimals = max(0, width - len(integer) - 1)
-        return f"{value:.{decimals}f}".rstrip("0").rstrip(".") if decimals else integer
-    for decimals in range(width, -1, -1):
-        mantissa, exponent = f"{value:.{decimals}E}".split("E")
-        mantissa = mantissa.rstrip("0").rstrip(".") if "." in mantissa else mantissa
-        text = f"{mantissa}E{exponent[0]}{int(exponent[1:]):02d}"
-        if len(text) <= width:
-            return text
-    raise ValueError(f"{cell} does not fit {width} characters")
-
-
-def saved_by_excel(text: str, width: int, coded: bool = True) -> str:
-    """The filled CSV sheet as Excel in a decimal-comma locale saves it: semicolons, each
-    factor shown as its General format shows it in a column ``width`` wide; without the
-    coded columns if ``coded`` is false."""
-    header, *rows = list(csv.reader(io.StringIO(text)))
-    keep = [j for j, name in enumerate(header) if coded or not name.endswith("(coded)")]
-    factors = {j for j, name in enumerate(header) if "[" in name}
-    out = io.StringIO()
-    writer = csv.writer(out, delimiter=";", lineterminator="\r\n")
-    writer.writerow([header[j] for j in keep])
-    for row in rows:
-        writer.writerow([(excel_general(row[j], width) if j in factors else row[j]
-                          ).replace(".", ",") for j in keep])
-    return out.getvalue()
 
 
 def test_excel_s_general_format_is_as_wide_as_its_column():

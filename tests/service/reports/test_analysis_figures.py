@@ -92,6 +92,15 @@ def test_the_surface_and_the_perturbation_curves_follow_the_known_surface(fitted
         assert np.allclose(trace["y"], known(point["A"], point["B"], point["C"]), atol=0.01)
 
 
+def test_the_3d_surface_s_axes_are_letters_with_units_and_its_title_names_them(fitted):
+    """Full names on a 3-D scene's axes are clipped at most camera angles (issue 35)."""
+    _, figures = fitted
+    scene = figures["surface"]["layout"]["scene"]
+    assert scene["xaxis"]["title"]["text"] == "A [N/m^3]"
+    assert scene["yaxis"]["title"]["text"] == "B [Pa]"
+    assert "A: A [N/m^3]; B: B [Pa]" in figures["surface"]["layout"]["title"]["text"]
+
+
 def test_residual_and_influence_figures_carry_the_fit_and_their_limits(fitted):
     output, figures = fitted
     n, p = 15, 10
