@@ -94,8 +94,8 @@ def main(argv: list[str] | None = None) -> int:
                                    **options, **extra)
                 rows.append(summary(campaign, name, label, hidden, seed) | {"right": right})
                 print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
-    print(f"{'cell':18s} {'strength':8s} {'largest move':>12s} {'right':>6s} {'wrong':>6s} "
-          f"{'none':>6s} {'gap reduction (median, min)':>28s}")
+    print(f"{'cell':18s} {'strength':8s} {'largest move':>12s} {'limit':>7s} {'right':>6s} "
+          f"{'wrong':>6s} {'none':>6s} {'gap reduction (median, min)':>28s}")
     for name, label, _, _, right in matrix:
         group = [r for r in rows if r["effect"] == name and r["strength"] == label]
         hits = sum(r["named"] is not None and r["named"] == right for r in group)
@@ -103,10 +103,11 @@ def main(argv: list[str] | None = None) -> int:
         reductions = [r["gap_reduction"] for r in group if r["gap_reduction"] is not None
                       and r["named"] == right and right is not None]
         move = statistics.median(r["largest_move"] for r in group)
+        limit = statistics.median(r["detection_percent"][1] for r in group)
         text = (f"{statistics.median(reductions):.2f}, {min(reductions):.2f}"
                 if reductions else "-")
-        print(f"{name:18s} {label:8s} {100 * move:11.1f}% {hits:>6d} {wrong:>6d} "
-              f"{len(group) - hits - wrong:>6d} {text:>28s}")
+        print(f"{name:18s} {label:8s} {100 * move:11.1f}% {limit:6.1f}% {hits:>6d} "
+              f"{wrong:>6d} {len(group) - hits - wrong:>6d} {text:>28s}")
     named = [r for r in rows if r["named"] is not None]
     print(f"wrong names: {sum(r['named'] != r['right'] for r in named)} of {len(rows)} "
           f"analyses; wall time {time.perf_counter() - started:.0f} s, "
@@ -124,7 +125,10 @@ def summary(campaign: dict, effect: str | None, label: str, hidden: dict, seed: 
     after = outputs.get("after") or {}
     return {"effect": effect, "strength": label, "hidden": hidden, "seed": seed,
             "named": found["named"], "indistinguishable": found["indistinguishable"],
-            "partial": found.get("partial"), "removable_share": after.get("removable_share"),
+            "partial": found.get("partial"),
+            "confirmation": after.get("confirmation"),
+            "detection_percent": [found["detection"]["lowest"]["percent"],
+                                  found["detection"]["highest"]["percent"]],
             "significant": found["significant"], "largest_move": largest_move(outputs),
             "gap_before": found["weighted_rms"], "gap_after": after.get("weighted_rms"),
             "gap_reduction": after.get("gap_reduction"),

@@ -30,7 +30,8 @@ from dem_core.rigs import RigSpec, mount
 from dem_core.scene import ContactLaw, Material, Scene
 from dem_core.specimen import CORE, SKIN, SpecimenSpec, specimen
 
-ENGINE_VERSION = "dem_core-3"
+ENGINE_VERSION = "dem_core-4"
+DROP_FRACTION = 0.2  # a fall by this share of the force so far ends the first rise
 # The seed paper's densities; its particle moduli are not printed, so 100 MPa is assumed
 # (they matter only where spheres physically overlap).
 CORE_MATERIAL = Material("core", 1e8, 0.3, 984.69)
@@ -373,17 +374,22 @@ def responses_of(displacement_m, force_n) -> dict[str, float]:
     """Peak force, displacement at peak, initial stiffness and work to failure of a curve.
 
     The initial stiffness is the least-squares slope of the points between 10 % and 50 %
-    of the peak force before the peak; the work to failure is the trapezoidal area under
-    the curve up to the peak.
+    of the peak force on the first rise: before the peak and before the first drop, a
+    fall by ``DROP_FRACTION`` of the force reached so far once it has passed the window
+    (50 % of the peak), so that a curve with two peaks does not mix its branches while the
+    ringing of a fast run at low force does not cut its window short. The work to failure
+    is the trapezoidal area under the curve up to the peak.
     """
     d = np.asarray(displacement_m, float)
     f = np.asarray(force_n, float)
     at = int(np.argmax(f))
     peak = float(f[at])
-    rising = slice(0, at + 1)
-    window = (f[rising] >= 0.1 * peak) & (f[rising] <= 0.5 * peak)
+    running = np.maximum.accumulate(f[:at + 1])
+    drops = np.flatnonzero((running >= 0.5 * peak) & (f[:at + 1] < (1 - DROP_FRACTION) * running))
+    rise = slice(0, int(drops[0]) if drops.size else at + 1)
+    window = (f[rise] >= 0.1 * peak) & (f[rise] <= 0.5 * peak)
     if np.count_nonzero(window) >= 3:
-        stiffness = float(np.polyfit(d[rising][window], f[rising][window], 1)[0])
+        stiffness = float(np.polyfit(d[rise][window], f[rise][window], 1)[0])
     else:
         stiffness = peak / d[at] if d[at] > 0 else math.nan
     work = float(np.trapezoid(np.concatenate([[0.0], f[:at + 1]]),

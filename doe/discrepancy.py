@@ -4,21 +4,30 @@ Pure functions on arrays and DataFrames; the service feeds them simulated predic
 
 **Residuals.** For each measured data point c (a test condition and a curve feature) with
 replicates y_c1…y_cn and the model's prediction ŷ_c (the mean over its N packings, with
-standard error se(ŷ_c) = CV_pack ŷ_c / √N, the between-packing coefficient of variation
-pooled per test and feature by :func:`pooled_packing_cv`), the relative residual is
+relative standard error CV_pack / √N, the between-packing coefficient of variation pooled
+per test and feature by :func:`pooled_packing_cv`), the residual is the log ratio
 
-    r_c = (ȳ_c − ŷ_c) / ŷ_c,      se(r_c) = √(se(ȳ_c)² + se(ŷ_c)²) / |ŷ_c|.
+    r_c = ln(ȳ_c / ŷ_c),      se(r_c) = √(CV_f² / n_c + CV_pack² / N)
+
+(the delta method: the variance of the log of a mean is its squared CV over n).  It is
+symmetric: a point measured at half the prediction and one at twice it are equally far,
+and neither error depends on which of ȳ and ŷ is the larger.  The table also gives the
+relative residual e^r − 1 = (ȳ − ŷ)/ŷ for reading.
 
 The measurement error is pooled per feature: the coefficient of variation of a feature is
 taken to be the same in every condition, estimated from all its replicates with
-ν_f = Σ_c (n_c − 1) degrees of freedom, so se(ȳ_c) = CV_f |ȳ_c| / √n_c.  A few replicates
+ν_f = Σ_c (n_c − 1) degrees of freedom (each condition's specimens are its own).  The
+model's packing scatter is pooled per test and feature, but on N − 1 degrees of freedom:
+every condition runs on the same N packings, so its conditions are not independent
+estimates.  A few replicates
 per condition give a poor variance each; pooled, the standardised residuals are close to
 N(0, 1) under the null and the tests below hold their level.  Each point gets a two-sided
 t test on ν_f degrees of freedom (Welch–Satterthwaite when the model's own error enters);
 Holm's step-down procedure corrects for testing all points at once.
 
 **Signatures.** A candidate effect k with parameters j = 1…p_k has a signature s_kj,c: the
-relative change of prediction c when parameter j moves from "off" to its probe value.  Its
+log ratio of prediction c with parameter j at its probe value to the prediction with it
+"off".  Its
 explanation of the residuals is the weighted least-squares fit r ≈ S_k β (weights 1/se²),
 with each β_j bounded to the parameter's physical range (β = 1 is the probe value).  Its
 evidence is the partial F statistic F = ((RSS₀ − RSS_k)/p_k) against F(p_k, ν), ν the
@@ -32,15 +41,26 @@ explained"): the best significant one by AIC is reported as partial, marked inad
 Two candidates that both explain the residuals cannot be told apart with these data;
 :func:`separating_measurements` then says where their fitted patterns differ most.
 
+**Detection limit.** A point's smallest move that the tests would see with 80 % power is
+(t_{1−α/2m}(ν) + t_{0.8}(ν)) · se(r_c) in log units (Holm's first step is Bonferroni's
+α/m): :func:`detection_limit`.  A finding of no disagreement states it.
+
+**Confirmation.** A calibrated candidate is confirmed (:func:`confirmation`) under one
+error model, the residuals before and after weighted with the same standard errors: the
+fit must improve significantly (the extra sum of squares, F on p and m − p degrees of
+freedom), what it leaves must be consistent with the error (χ² over the points' error,
+F on m − p and ν), and its calibrated value must lie inside its range, not at a bound.
+
 **Calibration.** :func:`fit_parameters` fits, per data point, a second-order response
 surface of the prediction over a design in the effect's coded parameters (or a region of
 it), then minimises
-Σ ((ȳ_c − ŷ_c(x)) / ŷ_c(x))² / se(r_c)² within the design region (bounded least squares),
+Σ (ln(ȳ_c / ŷ_c(x)) / se(r_c))² within the design region (bounded least squares),
 with the Gauss–Newton covariance σ̂² (JᵀWJ)⁻¹, σ̂² = max(1, χ²_min / (m − p)).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -71,8 +91,9 @@ def holm(p_values, alpha: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 RESIDUAL_COLUMNS = ("condition", "feature", "n", "measured_mean", "measured_se", "predicted",
-                    "predicted_se", "residual", "residual_se", "t", "df", "p_value",
-                    "p_adjusted", "significant")
+                    "predicted_se", "log_residual", "residual", "residual_se", "t", "df",
+                    "p_value", "detectable", "p_adjusted", "significant")
+POWER = 0.8  # of the detection limit
 
 
 def pooled_cv(replicates: Mapping[tuple[str, str], Sequence[float]]
@@ -100,16 +121,28 @@ def pooled_packing_cv(spread: Mapping[tuple[str, str], tuple[float, float, int]]
     ``spread`` maps (condition, feature) to (mean, standard deviation, packings) of the
     model's prediction over its packings, ``groups`` each condition to its group (the
     test it is: a packing's scatter is a property of the test, the same at every speed or
-    moisture).  CV² is the df-weighted mean of the conditions' (s/ŷ)², with Σ (N − 1)
-    degrees of freedom; conditions with one packing add nothing.
+    moisture).  CV² is the mean of the conditions' (s/ŷ)².  Every condition runs on the
+    same packings, so the conditions of a group are not independent estimates: the pooled
+    CV has the degrees of freedom of one condition, N − 1 (the most packings of any),
+    not Σ (N − 1).  Conditions with one packing add nothing.
     """
     sums: dict[tuple[str, str], list[float]] = {}
     for (condition, feature), (mean, sd, n) in spread.items():
-        acc = sums.setdefault((groups[condition], feature), [0.0, 0])
+        acc = sums.setdefault((groups[condition], feature), [0.0, 0, 0])
         if n > 1 and mean != 0 and np.isfinite(sd):
-            acc[0] += (n - 1) * (sd / abs(mean)) ** 2
-            acc[1] += n - 1
-    return {k: (float(np.sqrt(s / df)) if df else 0.0, int(df)) for k, (s, df) in sums.items()}
+            acc[0] += (sd / abs(mean)) ** 2
+            acc[1] += 1
+            acc[2] = max(acc[2], n - 1)
+    return {k: (float(np.sqrt(s / count)) if count else 0.0, int(df))
+            for k, (s, count, df) in sums.items()}
+
+
+def detection_limit(se, df, points: int, alpha: float, power: float = POWER):
+    """The smallest move of a point, in log units, that its t test at Holm's first step
+    (α / points) would see with probability ``power``: (t_{1−α/2m}(ν) + t_power(ν))·se."""
+    df = np.asarray(df, float)
+    return (stats.t.ppf(1 - alpha / (2 * points), df) + stats.t.ppf(power, df)) * np.asarray(
+        se, float)
 
 
 def residual_table(replicates: Mapping[tuple[str, str], Sequence[float]],
@@ -121,7 +154,7 @@ def residual_table(replicates: Mapping[tuple[str, str], Sequence[float]],
     degrees of freedom of that error) of the model's prediction: the error of a mean over
     packings, for a new specimen's population mean (0 and 0 for one packing).  Raises
     DoeError when a feature has no replicate degrees of freedom (its measurement error
-    cannot be estimated).
+    cannot be estimated), or when a mean is not positive (a log ratio needs both).
     """
     cv = pooled_cv(replicates)
     rows = []
@@ -134,20 +167,27 @@ def residual_table(replicates: Mapping[tuple[str, str], Sequence[float]],
         if f_df == 0:
             raise DoeError(f"feature {feature}: needs replicates (≥ 2 in some condition) "
                            "to estimate its measurement error")
-        if mean_pred == 0 or not np.isfinite(mean_pred):
-            raise DoeError(f"prediction {condition}/{feature} is {mean_pred}: a relative "
-                           "residual is undefined")
-        se_meas = f_cv * abs(v.mean()) / np.sqrt(len(v))
-        se = np.hypot(se_meas, se_pred) / abs(mean_pred)
-        df = welch_df(se_meas, f_df, se_pred, df_pred)
-        residual = (v.mean() - mean_pred) / mean_pred
-        t = residual / se if se > 0 else np.inf * np.sign(residual)
+        if not (mean_pred > 0 and np.isfinite(mean_pred)):
+            raise DoeError(f"prediction {condition}/{feature} is {mean_pred}: a log ratio "
+                           "needs a positive prediction")
+        if not v.mean() > 0:
+            raise DoeError(f"measurement {condition}/{feature}: its mean {v.mean()} is not "
+                           "positive, so a log ratio is undefined")
+        rel_meas, rel_pred = f_cv / np.sqrt(len(v)), se_pred / mean_pred
+        se = float(np.hypot(rel_meas, rel_pred))
+        df = welch_df(rel_meas, f_df, rel_pred, df_pred)
+        log_residual = float(np.log(v.mean() / mean_pred))
+        t = log_residual / se if se > 0 else np.inf * np.sign(log_residual)
         rows.append({"condition": condition, "feature": feature, "n": len(v),
-                     "measured_mean": float(v.mean()), "measured_se": float(se_meas),
+                     "measured_mean": float(v.mean()),
+                     "measured_se": float(rel_meas * v.mean()),
                      "predicted": float(mean_pred), "predicted_se": float(se_pred),
-                     "residual": float(residual), "residual_se": float(se), "t": float(t),
-                     "df": float(df), "p_value": float(2 * stats.t.sf(abs(t), df))})
+                     "log_residual": log_residual, "residual": float(np.expm1(log_residual)),
+                     "residual_se": se, "t": float(t), "df": float(df),
+                     "p_value": float(2 * stats.t.sf(abs(t), df))})
     table = pd.DataFrame(rows, columns=RESIDUAL_COLUMNS[:-2])
+    table["detectable"] = np.expm1(detection_limit(table["residual_se"], table["df"],
+                                                   max(len(table), 1), alpha))
     reject, adjusted = holm(table["p_value"], alpha)
     table["p_adjusted"] = adjusted
     table["significant"] = reject
@@ -166,6 +206,53 @@ def weighted_rms(residual, se) -> float:
     r = np.asarray(residual, float)
     w = 1.0 / np.asarray(se, float) ** 2
     return float(np.sqrt(np.sum(w * r**2) / np.sum(w)))
+
+
+@dataclass(frozen=True)
+class Confirmation:
+    """The tests of a calibrated candidate, the residuals before and after weighted with
+    the same standard errors."""
+
+    chi2_before: float
+    chi2_after: float
+    improvement_f: float
+    improvement_p: float
+    consistency_p: float
+    dof: int
+    at_bound: bool
+    confirmed: bool
+
+    def as_dict(self) -> dict:
+        """JSON-ready form."""
+        return dict(self.__dict__)
+
+
+def confirmation(before, after, se, n_parameters: int, df_error: float, alpha: float,
+                 at_bound: bool = False) -> Confirmation:
+    """Whether a calibrated candidate explains the residuals ``before`` (log units), given
+    what it leaves, ``after``, both weighted with the same ``se`` (one error model).
+
+    With χ² = Σ (r / se)² over the m points and p calibrated parameters, it is confirmed
+    when the fit improves significantly (F = ((χ²₀ − χ²₁)/p) / (χ²₁/(m − p)) on p and
+    m − p degrees of freedom, the extra sum of squares), what is left is consistent with
+    the error (χ²₁/(m − p) against F(m − p, ν), ν the error's degrees of freedom, p-value
+    above ``alpha``), and the calibrated value is not at the bound of its range (a value
+    at a bound may stand in for something the range does not hold).  With no degree of
+    freedom left (m ≤ p) nothing can be confirmed.
+    """
+    w = 1.0 / np.asarray(se, float)
+    chi0 = float(np.sum((np.asarray(before, float) * w) ** 2))
+    chi1 = float(np.sum((np.asarray(after, float) * w) ** 2))
+    dof = len(w) - n_parameters
+    if dof < 1:
+        return Confirmation(chi0, chi1, math.nan, math.nan, math.nan, dof, at_bound, False)
+    gain = chi0 - chi1
+    f = (gain / n_parameters) / (chi1 / dof) if chi1 > 0 else (math.inf if gain > 0 else 0.0)
+    improvement_p = float(stats.f.sf(f, n_parameters, dof)) if gain > 0 else 1.0
+    consistency_p = float(stats.f.sf(chi1 / dof, dof, df_error))
+    confirmed = improvement_p < alpha and consistency_p > alpha and not at_bound
+    return Confirmation(chi0, chi1, float(f), improvement_p, consistency_p, dof, at_bound,
+                        confirmed)
 
 
 @dataclass(frozen=True)
@@ -354,7 +441,9 @@ def separating_measurements(labels: Sequence[tuple[str, str]], patterns: Mapping
 
 @dataclass(frozen=True)
 class ParameterFit:
-    """The calibrated coded parameters with their covariance and the surfaces' optimum."""
+    """The calibrated coded parameters with their covariance and the surfaces' optimum,
+    and each data point's surface error (``surface_se``, log units: how closely the
+    quadratic surfaces reproduce the simulations they were fitted to)."""
 
     coded: np.ndarray
     covariance: np.ndarray
@@ -362,6 +451,7 @@ class ParameterFit:
     dof: int
     scale: float
     at_bound: tuple[bool, ...]
+    surface_se: tuple[float, ...]
 
     def interval(self, level: float = 0.95) -> np.ndarray:
         """Coded confidence intervals, one row (low, high) per parameter."""
@@ -376,9 +466,11 @@ def fit_parameters(coded_points, predictions, measured_mean, se_relative,
 
     ``coded_points`` is n × k (the design points evaluated), ``predictions`` n × m (each
     point's prediction at the m data points), ``measured_mean`` and ``se_relative`` the
-    data (length m).  Each data point's prediction gets a second-order surface (least
-    squares on the design's model matrix); the bounded least-squares minimum over
-    [−1, 1]^k is searched from every design point.
+    data (length m), the error in log units.  Each data point's prediction gets a
+    second-order surface (least squares on the design's model matrix), whose own error
+    at the design points adds to the data's in the fit's weights and covariance (a rough
+    surface cannot place the parameters more closely than it follows the simulations);
+    the bounded least-squares minimum over [−1, 1]^k is searched from every design point.
     """
     x = np.asarray(coded_points, float)
     y = np.asarray(predictions, float)
@@ -389,16 +481,23 @@ def fit_parameters(coded_points, predictions, measured_mean, se_relative,
         raise DoeError(f"the calibration design ({len(x)} points) cannot estimate a "
                        f"second-order model in {k} parameters")
     coefficients = np.linalg.lstsq(matrix, y, rcond=None)[0]
+    # each surface's own error at the design points, in log units (its residual
+    # standard deviation on the design's residual degrees of freedom, 0 when saturated)
+    spare = len(x) - matrix.shape[1]
+    misfit = np.log(np.maximum(matrix @ coefficients, 1e-300) / np.maximum(y, 1e-300))
+    surface_se = (np.sqrt(np.sum(misfit**2, axis=0) / spare) if spare > 0
+                  else np.zeros(y.shape[1]))
     surfaces = [ResponseSurface(tuple(names), tuple(terms), coefficients[:, c])
                 for c in range(y.shape[1])]
     target = np.asarray(measured_mean, float)
-    se = np.asarray(se_relative, float)
+    se = np.hypot(np.asarray(se_relative, float), surface_se)  # the data's and the surfaces'
 
     def predict(point):
         return np.array([s.predict(point.reshape(1, -1))[0] for s in surfaces])
 
     def standardised(point):
-        return (target - predict(point)) / predict(point) / se
+        # a quadratic surface may dip to 0 far from its data: held just above it
+        return np.log(target / np.maximum(predict(point), 1e-9 * target)) / se
 
     best = None
     low = np.broadcast_to(np.asarray(lower, float), (k,))
@@ -415,4 +514,5 @@ def fit_parameters(coded_points, predictions, measured_mean, se_relative,
     covariance = scale * np.linalg.pinv(jac.T @ jac)
     at_bound = tuple(bool(v < lo + 1e-6 or v > hi - 1e-6)
                      for v, lo, hi in zip(best.x, low, high, strict=True))
-    return ParameterFit(best.x, covariance, chi2, dof, scale, at_bound)
+    return ParameterFit(best.x, covariance, chi2, dof, scale, at_bound,
+                        tuple(float(v) for v in surface_se))

@@ -17,6 +17,15 @@ from storage.database import Database
 
 DESIGN_ANALYSIS = {"plackett-burman": "plackett-burman", "box-behnken": "box-behnken",
                    "steepest-ascent": "steepest-ascent", "user": "auto"}
+PILOT_NOTE = ("a pilot measures the scatter between packings at one point, with no surface "
+              "to fit: see GET /api/v1/studies/{id}/scatter")
+
+
+def analysis_kind(design: dict) -> str:
+    """The analysis a design's kind gets; HTTP 409 for a pilot, which has none."""
+    if design["kind"] == "pilot":
+        raise HTTPException(409, f"design {design['id']}: {PILOT_NOTE}")
+    return DESIGN_ANALYSIS[design["kind"]]
 
 
 def _versions(runs: list[dict]) -> dict:
@@ -32,7 +41,7 @@ def analyse_design(database: Database, design_id: int, response: str, model: str
     runs = [r for r in studies.design_runs(database, design_id) if r["responses"]]
     if not runs or any(response not in r["responses"] for r in runs):
         raise HTTPException(409, f"design {design_id} has no results for {response!r} yet")
-    kind = DESIGN_ANALYSIS[design["kind"]]
+    kind = analysis_kind(design)
     values = "actual" if kind == "steepest-ascent" else "coded"
     if kind == "steepest-ascent":  # the path's order, not the randomised run order
         runs.sort(key=lambda r: r["std_order"])
@@ -79,7 +88,7 @@ def optimise_design(database: Database, design_id: int, body: dict) -> dict:
         raise HTTPException(409, f"design {design_id} has no results yet" if not runs
                             else f"design {design_id}: some runs with results lack "
                                  f"{', '.join(missing)}")
-    kind = DESIGN_ANALYSIS[design["kind"]]
+    kind = analysis_kind(design)
     if kind == "steepest-ascent":
         raise DataError([Problem(None, None, "a steepest-ascent path has no surface to "
                                              "optimise")])

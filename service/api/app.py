@@ -33,6 +33,7 @@ from service.api.assets import mount_assets, swagger_page
 from service.api.confirmations import confirmation_result, create_confirmation
 from service.api.creation import create_design, create_study
 from service.api.downloads import csv_download, csv_text_download, file_download
+from service.api.evaluations import evaluate_new_design
 from service.api.pages import pages_router
 from service.api.problems import (
     RETRY_AFTER_S,
@@ -53,10 +54,12 @@ from service.api.runsheets import (
     with_sheet_urls,
     xlsx_bytes,
 )
+from service.api.scatter import study_scatter
 from service.api.schemas import (
     AnalysisIn,
     CampaignIn,
     ConfirmationIn,
+    DesignEvaluationIn,
     DesignIn,
     DesignOptimisationIn,
     DiscrepancyIn,
@@ -231,6 +234,20 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     @app.post(f"{api}/studies/{{study_id}}/designs", status_code=201, dependencies=guard)
     def new_design(study_id: Id, body: DesignIn):
         return create_design(database, study_id, body)
+
+    @app.get(f"{api}/studies/{{study_id}}/scatter", dependencies=guard)
+    def scatter(study_id: Id):
+        """The scatter between packings measured from the study's runs (pilots, designs
+        on several packings, campaigns' replicated packings), per response and
+        resolution, with 95 % intervals."""
+        return study_scatter(database, study_id)
+
+    @app.post(f"{api}/studies/{{study_id}}/designs/evaluation", dependencies=guard)
+    def evaluate_design(study_id: Id, body: DesignEvaluationIn):
+        """The design the request would create, judged before it runs: degrees of
+        freedom, VIF, leverage, the terms' correlation, power and the FDS curve; nothing
+        is stored."""
+        return evaluate_new_design(database, study_id, body)
 
     @app.get(f"{api}/studies/{{study_id}}/designs", dependencies=guard)
     def list_designs(study_id: Id):

@@ -12,7 +12,7 @@ from doe.designs import box_behnken, plackett_burman
 from doe.errors import DataError, DoeError, Problem
 from doe.steepest import equal_step_path
 from service.api.schemas import DesignIn
-from service.workflows.design_factory import make_runs, study_factor
+from service.workflows.design_factory import make_runs, packing_seeds, study_factor
 from storage.studies import DesignSpec
 
 
@@ -72,7 +72,14 @@ def build_design(request: DesignIn, study: dict) -> DesignSpec:
         raise DataError([Problem(None, n, "not a factor of this study") for n in unknown])
     chosen = [factors[n] for n in names]
     parameters: dict = {}
-    if request.kind == "plackett-burman":
+    if request.kind == "pilot":
+        if request.packings < 2:
+            raise DataError([Problem(None, "packings", "a pilot measures the scatter between "
+                                                      "packings: it needs 2 or more")])
+        names, chosen = list(factors), list(factors.values())
+        coded = [[f.to_coded(float(request.hold.get(f.name, f.midpoint))) for f in chosen]]
+        parameters = {"pilot": True}
+    elif request.kind == "plackett-burman":
         design = plackett_burman(names, n_runs=request.n_runs)
         coded = design.matrix()
         parameters = {"n_runs": design.n_runs, "dummies": list(design.dummies)}
@@ -98,8 +105,10 @@ def build_design(request: DesignIn, study: dict) -> DesignSpec:
     held = {n: float(request.hold.get(n, f.midpoint)) for n, f in factors.items()
             if n not in names}
     check_held_values(held, factors)
-    runs = make_runs(chosen, coded, held, request.seed, request.randomize)
-    parameters |= {"seed": request.seed, "held": held}
+    packings = (packing_seeds(request.seed, request.packings) if request.packings > 1
+                else None)
+    runs = make_runs(chosen, coded, held, request.seed, request.randomize, packings)
+    parameters |= {"seed": request.seed, "held": held, "packings": request.packings}
     if request.responses:
         parameters["responses"] = list(request.responses)
     return DesignSpec(request.kind, names, np.asarray(coded, dtype=float).tolist(), runs,

@@ -84,7 +84,7 @@ def message_of(error: Exception) -> str:
 NEW_FACTOR_ROWS = 8
 FACTOR_PARTS = ("name", "unit", "low", "high", "scale")
 DESIGN_FIELDS = ("kind", "factors", "center_points", "n_runs", "effects", "n_steps",
-                 "responses", "seed")
+                 "packings", "responses", "seed")
 
 
 def json_field(text: str, name: str, errors: dict[str, str]) -> dict:
@@ -158,7 +158,7 @@ def design_request(form) -> tuple[dict, dict[str, str]]:
     """The design a new-design form describes, and the errors found before validation."""
     errors: dict[str, str] = {}
     body: dict = {"kind": form.get("kind", ""), "factors": form.getlist("factors") or None}
-    for name in ("center_points", "n_runs", "n_steps", "seed"):
+    for name in ("center_points", "n_runs", "n_steps", "packings", "seed"):
         value = integer_field(form.get(name, ""), name, errors)
         if value is not None:
             body[name] = value
@@ -175,6 +175,26 @@ def design_request(form) -> tuple[dict, dict[str, str]]:
     responses = [r.strip() for r in form.get("responses", "").split(",") if r.strip()]
     if responses:
         body["responses"] = responses
+    return body, errors
+
+
+EVALUATION_FIELDS = ("sigma_percent", "effect_percent")
+
+
+def evaluation_request(form, study: dict) -> tuple[dict, dict[str, str]]:
+    """The evaluation a new-design form asks for (the design, the scatter and the effect
+    as percentages of the study's first measured response: its measured scatter when the
+    scatter is left blank), and the errors found before validation."""
+    design, errors = design_request(form)
+    body: dict = {"design": design}
+    for name in ("sigma_percent", "effect_percent"):
+        value = number_field(form.get(name, ""), name, errors)
+        if value is not None:
+            body[name] = value
+    measured = [k for k, v in (study.get("measured") or {}).items()
+                if isinstance(v, int | float) and not isinstance(v, bool)]
+    if measured:
+        body["response"] = measured[0]
     return body, errors
 
 

@@ -25,11 +25,14 @@ from doe.errors import DataError, DoeError
 from service.api.analyses import analyse_design, optimise_design
 from service.api.confirmations import confirmation_result, create_confirmation
 from service.api.creation import create_design, create_study
+from service.api.evaluations import evaluate_new_design
 from service.api.forms import (
     DESIGN_FIELDS,
+    EVALUATION_FIELDS,
     NEW_FACTOR_ROWS,
     STUDY_SECTIONS,
     design_request,
+    evaluation_request,
     factor_ranges,
     field_errors,
     form_fields,
@@ -43,8 +46,10 @@ from service.api.forms import (
 from service.api.problems import found, token_equals
 from service.api.results import correct_run_result, withdraw_run_result
 from service.api.runsheets import SEED_NOTE, actual_header, response_names, with_sheet_urls
+from service.api.scatter import study_scatter
 from service.api.schemas import (
     ConfirmationIn,
+    DesignEvaluationIn,
     DesignIn,
     DesignOptimisationIn,
     ResultCorrectionIn,
@@ -53,6 +58,7 @@ from service.api.schemas import (
 from service.api.session import COOKIE, session_value, signed_in
 from service.api.uploads import conflicts, plan_upload, store_upload
 from service.reports.analysis_view import factor_legend, settings_rows, stored_view
+from service.reports.evaluation_figures import fds_figure
 from service.reports.templating import environment
 from service.workflows import calibration, discrepancy
 from service.workflows.calibration import campaign_status, failure_mode
@@ -205,6 +211,7 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
                             for d in studies.design_ids(database, study_id)],
                 "sections": {name: settings_rows(study[name]) for name in STUDY_SECTIONS},
                 "legend": factor_legend(study, [f["name"] for f in study["factors"]]),
+                "scatter": study_scatter(database, study_id)["items"],
                 "campaigns": [campaign_status(database, c)
                               for c in campaigns.list_campaigns(database, study_id)]}
 
@@ -213,8 +220,35 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
         require_login(request)
         context = study_context(study_id)
         defaults = {"kind": "box-behnken", "center_points": "3", "n_steps": "5", "seed": "0",
+                    "packings": "1",
                     "factors": [f["name"] for f in context["study"]["factors"]]}
-        return render("study.html.j2", request, design_form=defaults, errors={}, **context)
+        return render("study.html.j2", request, design_form=defaults, errors={},
+                      evaluation=None, **context)
+
+    @router.post("/studies/{study_id}/designs/evaluate")
+    async def evaluate_form(request: Request, study_id: int):
+        """The new-design form's design judged before it runs (the API's evaluation),
+        shown on the study page with the form kept as it was; nothing is stored."""
+        require_login(request)
+        same_origin(request)
+        form = await request.form()
+        context = study_context(study_id)
+        body, errors = evaluation_request(form, context["study"])
+        fields = (*DESIGN_FIELDS, *EVALUATION_FIELDS)
+        valid, errors = validated(DesignEvaluationIn, body, errors,
+                                  lambda e: field_errors(e, fields))
+        evaluation = None
+        if valid is not None and not errors:
+            try:
+                evaluation = evaluate_new_design(database, study_id, valid)
+                evaluation["figure"] = fds_figure(evaluation)
+            except DataError as err:
+                errors = problem_fields(err, fields)
+            except DoeError as err:
+                errors = {"kind": str(err)}
+        shown = ({k: form.get(k, "") for k in fields} | {"factors": form.getlist("factors")})
+        return render("study.html.j2", request, status_code=422 if errors else 200,
+                      **context, design_form=shown, errors=errors, evaluation=evaluation)
 
     @router.post("/studies/{study_id}/designs")
     async def new_design(request: Request, study_id: int):
@@ -234,8 +268,9 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
                 errors = problem_fields(err, DESIGN_FIELDS)
             except DoeError as err:
                 errors = {"kind": str(err)}
-        shown = {k: form.get(k, "") for k in DESIGN_FIELDS} | {"factors": form.getlist("factors")}
-        return render("study.html.j2", request, status_code=422,
+        shown = ({k: form.get(k, "") for k in (*DESIGN_FIELDS, *EVALUATION_FIELDS)}
+                 | {"factors": form.getlist("factors")})
+        return render("study.html.j2", request, status_code=422, evaluation=None,
                       **study_context(study_id), design_form=shown, errors=errors)
 
     def design_context(design_id: int) -> dict:

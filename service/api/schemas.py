@@ -98,8 +98,10 @@ class DesignIn(Strict):
     (given, it must agree with it); ``responses``: those its run sheet asks for (default:
     the study's measured ones)."""
 
-    kind: Literal["plackett-burman", "box-behnken", "steepest-ascent", "user"]
+    kind: Literal["plackett-burman", "box-behnken", "steepest-ascent", "user", "pilot"]
     factors: list[str] | None = Field(default=None, min_length=1)
+    # each point on this many packings, the same ones at every point; a pilot's one point
+    packings: int = Field(default=1, ge=1, le=50)
     n_runs: int | None = Field(default=None, ge=4, le=24)
     center_points: int = Field(default=3, ge=0, le=50)
     replicates: int = Field(default=1, ge=1, le=10)
@@ -121,6 +123,25 @@ class DesignIn(Strict):
         if twice:
             raise ValueError(f"named twice: {', '.join(twice)}")
         return names
+
+
+class DesignEvaluationIn(Strict):
+    """A design to judge before it runs: the new design's request (nothing is stored),
+    the model to judge it for (the kind's default when unset), and the error: ``sigma`` in
+    response units, or ``sigma_percent`` of the response's ``mean`` (default: the study's
+    measured ``response``), else the study's measured scatter between packings of
+    ``response``; ``effect`` (response units) or ``effect_percent`` for the terms'
+    power."""
+
+    design: DesignIn
+    model: Literal["linear", "2fi", "quadratic"] | None = None
+    response: str | None = Field(default=None, min_length=1, max_length=100)
+    mean: Number | None = None
+    sigma: Number | None = Field(default=None, gt=0)
+    sigma_percent: Number | None = Field(default=None, gt=0, le=100)
+    effect: Number | None = Field(default=None, gt=0)
+    effect_percent: Number | None = Field(default=None, gt=0, le=1000)
+    alpha: Number = Field(default=0.05, gt=0, lt=0.5)
 
 
 class ConfirmationIn(Strict):
@@ -368,11 +389,21 @@ class CurveIn(Strict):
     force_n: list[float] = Field(min_length=3, max_length=100_000)
 
 
+class GeometryIn(Strict):
+    """The measured specimens' mean geometry (SI units), to compare with the model's."""
+
+    diameter_m: float | None = Field(default=None, gt=0, le=1.0)
+    length_m: float | None = Field(default=None, gt=0, le=10.0)
+
+
 class MeasurementIn(ConditionIn):
-    """A measured condition: replicate feature values and/or whole curves."""
+    """A measured condition: replicate feature values and/or whole curves, and the
+    specimens' measured ``geometry`` (the model keeps its own unless ``specimen`` sets
+    it; the finding compares the two)."""
 
     replicates: list[dict[str, float]] = Field(default_factory=list, max_length=1000)
     curves: list[CurveIn] = Field(default_factory=list, max_length=1000)
+    geometry: GeometryIn | None = None
 
 
 class ModelIn(Strict):
@@ -407,4 +438,8 @@ class DiscrepancyIn(Strict):
     specimens: int = Field(default=4, ge=1, le=20)
     seed: Seed = 0
     alpha: float = Field(default=0.05, gt=0, lt=0.5)
+    # the resolution of every condition (the study's when unset; never a coarser one)
+    fidelity: Literal[tuple(FIDELITIES)] | None = None  # type: ignore[valid-type]
+    # the move (per cent) that the finding's "what would help" asks to bring into view
+    detect_percent: float = Field(default=10.0, gt=0, le=100)
     max_attempts: int = Field(default=3, ge=1, le=20)

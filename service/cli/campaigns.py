@@ -233,20 +233,21 @@ def print_discrepancy(report: dict) -> None:
         print(f"    {row['name']}: explains {100 * row['explained_fraction']:.0f} %, "
               f"Holm-adjusted p {row['p_adjusted']:.3g}, ΔAIC {row['delta_aic']:.1f}")
     for test in found.get("tests") or []:
-        share = test["removable_share"]
         print(f"  tested {test['candidate']}: gap {100 * test['weighted_rms']:.2f} %, "
-              + ("" if share is None else f"{100 * share:.0f} % of the removable gap removed, ")
-              + f"{test['significant']} points still disagree")
+              f"improvement p {test['improvement_p']:.2g}, what is left against the error "
+              f"p {test['consistency_p']:.2g}"
+              + (", at its range's bound" if test["at_bound"] else "")
+              + f", {test['significant']} points still disagree")
     for row in outputs.get("calibration", {}).get("parameters", []):
         print(f"  {row['parameter']} = {row['value']:.4g} "
               f"(95 % interval {row['ci95_low']:.4g} … {row['ci95_high']:.4g})")
     after = outputs.get("after")
     if after:
-        share = after.get("removable_share")
-        removed = "" if share is None else f", {100 * share:.0f} % of the removable gap"
+        check = after["confirmation"]
         print(f"  weighted RMS gap after: {100 * after['weighted_rms']:.2f} % "
               f"({100 * after['gap_reduction']:.0f} % smaller; noise floor "
-              f"{100 * after['noise_floor']:.2f} %{removed})")
+              f"{100 * after['noise_floor']:.2f} %; "
+              + ("confirmed" if check["confirmed"] else "not confirmed") + ")")
 
 
 def print_summary(report: dict) -> None:

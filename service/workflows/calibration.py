@@ -67,7 +67,12 @@ from doe.coding import Factor
 from doe.designs import box_behnken, box_behnken_blocks, plackett_burman
 from doe.errors import DoeError
 from doe.steepest import best_step, relative_error_percent
-from service.workflows.design_factory import make_runs, region_factor, study_factor
+from service.workflows.design_factory import (
+    make_runs,
+    packing_seeds,
+    region_factor,
+    study_factor,
+)
 from service.workflows.driver import StageOutcome
 from storage import studies
 from storage.database import Database
@@ -85,8 +90,7 @@ class CampaignError(DoeError):
 
 def specimen_seeds(settings: dict) -> list[int]:
     """The calibration packings' seeds, drawn from the campaign seed."""
-    return [int(s) for s in np.random.SeedSequence(settings["seed"]).generate_state(
-        settings["specimens"])]
+    return packing_seeds(settings["seed"], settings["specimens"])
 
 
 def new_specimen_seeds(settings: dict, count: int) -> list[int]:

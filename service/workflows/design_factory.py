@@ -47,6 +47,12 @@ def make_runs(chosen: Sequence[Factor], coded, held: dict[str, float], seed: int
     return runs_of_points(points, seed, randomize, specimen_seeds, point_seeds)
 
 
+def packing_seeds(seed: int, count: int) -> list[int]:
+    """The seeds of ``count`` packings drawn from ``seed``: the same packings at every
+    point of a design (a campaign's calibration packings too)."""
+    return [int(s) for s in np.random.SeedSequence(seed).generate_state(count)]
+
+
 def runs_of_points(points: Sequence[tuple[dict, dict]], seed: int, randomize: bool = True,
                    specimen_seeds: Sequence[int] | None = None,
                    point_seeds: Sequence[int] | None = None) -> list[RunSpec]:

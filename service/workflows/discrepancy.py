@@ -31,10 +31,13 @@ from collections import defaultdict
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
+from dem_core.simulate import FIDELITIES
 from doe.analysis import jsonable, records
 from doe.designs import central_composite, default_factor_names
 from doe.discrepancy import (
+    confirmation,
     fit_parameters,
     pooled_cv,
     pooled_packing_cv,
@@ -92,6 +95,12 @@ def discrepancy_settings(body: dict, study: dict, model_parameters: dict[str, fl
     if add not in ("auto", "none", *candidates):
         raise DiscrepancyError(f"add: {add!r} is neither 'auto', 'none' nor a candidate")
     conditions = [*body["measurements"], *(body.get("extra_conditions") or [])]
+    study_fidelity = (study.get("specimen") or {}).get("fidelity", "coarse")
+    order = list(FIDELITIES)  # coarse, fast, paper: finer down the list
+    if body.get("fidelity") and order.index(body["fidelity"]) < order.index(study_fidelity):
+        raise DiscrepancyError(f"fidelity: {body['fidelity']!r} is coarser than the study's "
+                               f"{study_fidelity!r}; the analysis runs at the study's "
+                               "resolution or a finer one")
     candidate_names = {n for c in candidates if c in EFFECTS
                        for p in EFFECTS[c].parameters for n in p.dem_names}
     seen = set()
@@ -194,6 +203,41 @@ def check_condition(condition: dict, where: str, candidate_names: set[str]) -> N
                                "moisture.content_percent)")
 
 
+GEOMETRY_TOLERANCE = 0.02  # a measured size this far from the model's is named
+
+
+def geometry_differences(study: dict, settings: dict) -> list[dict]:
+    """Each measured condition's specimen size (``geometry``) against the model's for that
+    condition (its ``specimen``, else the study's, else dem_core's default), where they
+    differ by more than 2 %."""
+    import dataclasses
+
+    from dem_core.specimen import SpecimenSpec
+
+    defaults = {f.name: f.default for f in dataclasses.fields(SpecimenSpec)}
+    out = []
+    for m in settings["measurements"]:
+        model = {**defaults, **(study.get("specimen") or {}), **(m.get("specimen") or {})}
+        for size, measured in (m.get("geometry") or {}).items():
+            if measured is not None and abs(measured / model[size] - 1) > GEOMETRY_TOLERANCE:
+                out.append({"condition": m["name"], "size": size, "measured": measured,
+                            "model": model[size], "difference": measured / model[size] - 1})
+    return out
+
+
+def geometry_words(differences: list[dict]) -> str:
+    """The geometry differences, in words, or nothing."""
+    if not differences:
+        return ""
+    parts = "; ".join(
+        f"in {d['condition']} the specimens' {d['size'].removesuffix('_m')} is "
+        f"{1e3 * d['measured']:.3g} mm against the model's {1e3 * d['model']:.3g} mm "
+        f"({100 * d['difference']:+.0f} %)" for d in differences)
+    return (f"The measured specimens are not the model's: {parts}. A size difference, not a "
+            "bond parameter, may explain the disagreement: simulate the measured size (the "
+            "condition's specimen) to test it. ")
+
+
 def measured_replicates(measurement: dict, where: str) -> list[dict]:
     """A measurement's replicates as feature dicts; curves become the four features.
 
@@ -249,12 +293,15 @@ def actual_values(settings: dict, coded: dict[str, float]) -> dict[str, float]:
     return actual
 
 
-def condition_overrides(study: dict, condition: dict) -> dict:
-    """The study sections a condition replaces (rig, specimen, effects of the material)."""
+def condition_overrides(study: dict, condition: dict, fidelity: str | None = None) -> dict:
+    """The study sections a condition replaces (rig, specimen, effects of the material);
+    the analysis's ``fidelity``, if any, sets the specimen's resolution."""
     overrides = {}
     for section in ("rig", "specimen"):
         if condition.get(section):
             overrides[section] = dict(condition[section])
+    if fidelity:
+        overrides["specimen"] = {**overrides.get("specimen", {}), "fidelity": fidelity}
     if condition.get("effects"):
         effects = {**((study.get("material") or {}).get("effects") or {}),
                    **condition["effects"]}
@@ -274,7 +321,8 @@ def _designs(study: dict, settings: dict, conditions: list[dict],
             "user", moving, [[p[n] for n in moving] for p in points], runs,
             {"role": role, "condition": condition["name"], "campaign": True,
              "specimen_seeds": seeds,
-             "study_overrides": condition_overrides(study, condition)},
+             "study_overrides": condition_overrides(study, condition,
+                                                    settings.get("fidelity"))},
             max_attempts=settings["max_attempts"]))
     return designs
 
@@ -324,19 +372,29 @@ def _test_of(settings: dict) -> dict[str, str]:
             for m in settings["measurements"]}
 
 
-def _residuals(settings: dict, evaluation: dict) -> pd.DataFrame:
-    """The residuals of one evaluation: its prediction's error is the between-packing
-    scatter of its own packings, pooled per test and feature, over √N."""
+def _residuals(settings: dict, evaluation: dict, error_from: dict | None = None
+               ) -> pd.DataFrame:
+    """The residuals of one evaluation. Its prediction's error is the between-packing
+    scatter, pooled per test and feature, over √N: of its own packings, or of
+    ``error_from``'s (the calibrated model's, so that the residuals before and after a
+    candidate is added are weighed with one error model)."""
     points = _points_measured(settings)
+    spread = packing_scatter(settings, error_from or evaluation)
     tests = _test_of(settings)
-    stored = {(c, f): evaluation["predictions"][c][f] for c, f in points}
-    spread = pooled_packing_cv({k: (m, se * math.sqrt(n), n) for k, (m, se, n)
-                                in stored.items()}, tests)
     predicted = {}
-    for (c, f), (mean, _, n) in stored.items():
+    for c, f in points:
+        mean, _, n = evaluation["predictions"][c][f]
         cv, df = spread[(tests[c], f)]
         predicted[(c, f)] = (mean, cv * abs(mean) / math.sqrt(n), df)
     return residual_table(_replicates(settings), predicted, settings["alpha"])
+
+
+def packing_scatter(settings: dict, evaluation: dict) -> dict[tuple[str, str], tuple]:
+    """The model's between-packing CV of each measured (test, feature) at ``evaluation``,
+    with its degrees of freedom (:func:`doe.discrepancy.pooled_packing_cv`)."""
+    stored = {(c, f): evaluation["predictions"][c][f] for c, f in _points_measured(settings)}
+    return pooled_packing_cv({k: (m, se * math.sqrt(n), n) for k, (m, se, n)
+                              in stored.items()}, _test_of(settings))
 
 
 def _probe(settings: dict, parameter: str) -> dict[str, float]:
@@ -347,10 +405,10 @@ def _change(evaluations: dict, settings: dict, parameter: str,
             points: list[tuple[str, str]]) -> np.ndarray:
     base = evaluations[_key(settings, baseline(settings))]["predictions"]
     probe = evaluations[_key(settings, _probe(settings, parameter))]["predictions"]
-    return np.array([probe[c][f][0] / base[c][f][0] - 1.0 for c, f in points])
+    return np.array([math.log(probe[c][f][0] / base[c][f][0]) for c, f in points])
 
 
-def analyse(settings: dict, evaluations: dict) -> dict:
+def analyse(settings: dict, evaluations: dict, study: dict) -> dict:
     """Residuals of the calibrated model, the ranked candidates and the decision."""
     points = _points_measured(settings)
     table = _residuals(settings, evaluations[_key(settings, baseline(settings))])
@@ -367,11 +425,11 @@ def analyse(settings: dict, evaluations: dict) -> dict:
         signatures[name] = (columns, [list(p.beta_bounds) for p in parameters],
                             [p.name for p in parameters])
     significant = int(table["significant"].sum())
-    ranking = rank_candidates(table["residual"], table["residual_se"], signatures, df_error,
+    ranking = rank_candidates(table["log_residual"], table["residual_se"], signatures, df_error,
                               settings["alpha"], point_df=table["df"],
                               points_disagree=significant > 0)
     out = {"residuals": records(table), "significant": significant, "points": len(table),
-           "weighted_rms": weighted_rms(table["residual"], table["residual_se"]),
+           "weighted_rms": weighted_rms(table["log_residual"], table["residual_se"]),
            "pooled_cv": {f: {"cv": v, "df": d} for f, (v, d) in cv.items()},
            "ranking": records(ranking.table), "verdict": ranking.verdict,
            "named": ranking.named, "indistinguishable": list(ranking.indistinguishable),
@@ -388,9 +446,78 @@ def analyse(settings: dict, evaluations: dict) -> dict:
     if significant:
         out["pattern"] = residual_pattern(table, settings)
         out["would_help"] = unmeasured_where_it_disagrees(settings, evaluations, table)
+    out["detection"] = detection(table, settings,
+                                 evaluations[_key(settings, baseline(settings))])
+    out["geometry"] = geometry_differences(study, settings)
     out["headline"] = headline(out)
     out["finding"] = _finding(out, settings)
     return out
+
+
+FEW_PACKING_DF = 5  # below it the finding says how uncertain the packing scatter is
+
+
+def detection(table: pd.DataFrame, settings: dict, evaluation: dict) -> dict:
+    """What these specimens and packings can see: each point's detection limit (the move
+    its test finds with 80 % power, :func:`doe.discrepancy.detection_limit`), the least
+    and largest of them, and per feature what would bring a move of ``detect_percent``
+    into view at its least sensitive condition: more specimens at these packings, or more
+    model packings, or both (none when the packings alone already hide it)."""
+    limits = [{"condition": r["condition"], "feature": r["feature"],
+               "percent": 100 * float(r["detectable"])} for _, r in table.iterrows()]
+    target = math.log1p(settings["detect_percent"] / 100)
+    helps = []
+    for feature, rows in table.groupby("feature", sort=False):
+        worst = rows.loc[rows["detectable"].idxmax()]
+        if worst["detectable"] <= settings["detect_percent"] / 100:
+            continue
+        multiplier = math.log1p(worst["detectable"]) / worst["residual_se"]
+        allowed = (target / multiplier) ** 2  # the variance a 10 % move needs
+        packings = evaluation["predictions"][worst["condition"]][feature][2]
+        meas = (worst["measured_se"] / worst["measured_mean"]) ** 2 * worst["n"]
+        pack = (worst["predicted_se"] / worst["predicted"]) ** 2 * packings
+        specimens = (math.ceil(meas / (allowed - pack / packings))
+                     if allowed > pack / packings else None)
+        model_packings = (math.ceil(pack / (allowed - meas / worst["n"]))
+                          if pack and allowed > meas / worst["n"] else None)
+        helps.append({"feature": feature, "condition": worst["condition"],
+                      "limit_percent": 100 * float(worst["detectable"]),
+                      "specimens": specimens, "packings": model_packings,
+                      "specimens_now": int(worst["n"]), "packings_now": int(packings)})
+    lowest, highest = min(limits, key=lambda r: r["percent"]), max(
+        limits, key=lambda r: r["percent"])
+    scatter_df = min(df for _, df in packing_scatter(settings, evaluation).values())
+    return {"limits": limits, "lowest": lowest, "highest": highest, "helps": helps,
+            "packing_df": scatter_df}
+
+
+def detection_words(found: dict, settings: dict) -> str:
+    """The detection limit, in words, for every finding."""
+    d = found["detection"]
+    low, high = d["lowest"], d["highest"]
+    words = (f"With these specimens and {settings['specimens']} model packing(s) a move is "
+             f"seen (80 % power) from {low['percent']:.0f} % ({low['feature']} in "
+             f"{low['condition']}) to {high['percent']:.0f} % ({high['feature']} in "
+             f"{high['condition']}); smaller ones cannot be seen")
+    helps = []
+    for h in d["helps"]:
+        ways = [f"{h['specimens']} specimens (now {h['specimens_now']})" if h["specimens"]
+                else None,
+                f"{h['packings']} model packings (now {h['packings_now']})" if h["packings"]
+                else None]
+        ways = [w for w in ways if w]
+        helps.append(f"{h['feature']} in {h['condition']}: "
+                     + (" or ".join(ways) if ways else "both more specimens and more model "
+                        "packings, or a finer resolution"))
+    if helps:
+        words += (f". To see a {settings['detect_percent']:g} % move: " + "; ".join(helps))
+    df = d["packing_df"]
+    if 0 < df < FEW_PACKING_DF:
+        factor = math.sqrt(df / stats.chi2.ppf(0.05, df))
+        words += (f". The model's packing scatter rests on {df + 1} packings ({df} degrees "
+                  f"of freedom): the true scatter may be up to {factor:.1f} times the "
+                  "estimate (95 %), so more model packings would sharpen every test")
+    return words + "."
 
 
 def test_queue(found: dict, settings: dict) -> list[str]:
@@ -414,7 +541,7 @@ def stage_name(kind: str, test: int) -> str:
     return kind if test == 1 else f"{kind}-{test}"
 
 
-REMOVABLE_SHARE = 0.7
+RANGE_EDGE = 1e-3  # coded: a value or a 95 % interval this near ±1 is at the range's bound
 
 
 def parameter_change(settings: dict, name: str, coded: float) -> float | None:
@@ -434,23 +561,25 @@ def noise_floor(residual_se) -> float:
 
 
 def confirms(after: dict) -> bool:
-    """Whether a calibrated candidate explains the disagreement: no point disagrees any
-    more, or at least 70 % of the removable gap (above the noise floor) is removed."""
-    share = after["removable_share"]
-    return after["significant"] == 0 or (share is not None and share >= REMOVABLE_SHARE)
+    """Whether a calibrated candidate explains the disagreement: its confirmation
+    (:func:`doe.discrepancy.confirmation`) under one error model, its value inside its
+    range."""
+    return bool(after["confirmation"]["confirmed"])
 
 
 def tested(found: dict, tests: list[dict], settings: dict) -> dict:
     """The finding once the candidates have been calibrated in turn (``tests``: each
     {"candidate", "calibration", "after"}): the first that :func:`confirms` is named;
-    otherwise the disagreement is not explained, and the one that removed the largest
-    share of the removable gap is the best partial candidate."""
+    otherwise the disagreement is not explained, and the one that left the smallest gap
+    is the best partial candidate."""
     chosen = next((t for t in tests if confirms(t["after"])), None)
-    best = chosen or max(tests, key=lambda t: t["after"]["removable_share"] or -math.inf)
+    best = chosen or min(tests, key=lambda t: t["after"]["weighted_rms"])
     added = best["candidate"]
     summary = [{"candidate": t["candidate"], "weighted_rms": t["after"]["weighted_rms"],
                 "noise_floor": t["after"]["noise_floor"],
-                "removable_share": t["after"]["removable_share"],
+                **{k: t["after"]["confirmation"][k] for k in
+                   ("improvement_f", "improvement_p", "consistency_p", "at_bound")},
+                "interval_at_bound": t["after"]["interval_at_bound"],
                 "significant": t["after"]["significant"],
                 "parameter_change": parameter_change(settings, t["candidate"],
                                                      t["calibration"]["coded"].get(
@@ -464,14 +593,13 @@ def tested(found: dict, tests: list[dict], settings: dict) -> dict:
     left = "; ".join(
         f"{_adding(settings, t['candidate'])}, the weighted RMS gap went from "
         f"{100 * found['weighted_rms']:.2f} % to {100 * t['weighted_rms']:.2f} % "
-        f"(noise floor {100 * t['noise_floor']:.2f} %"
-        + (f", {100 * t['removable_share']:.0f} % of the removable gap removed"
-           if t["removable_share"] is not None else "")
-        + f") and {t['significant']} of {found['points']} points still disagree"
+        f"(noise floor {100 * t['noise_floor']:.2f} %; {_tests_in_words(t, settings)}"
+        f") and {t['significant']} of {found['points']} points still disagree"
         for t in (summary if not chosen else [s for s in summary if s["candidate"] == added]))
-    evidence = _evidence(out, settings)
-    rule = (f"at least {100 * REMOVABLE_SHARE:.0f} % of the removable gap removed, or no "
-            "point left disagreeing, would have named")
+    evidence = (f"{geometry_words(out['geometry'])}{_sentence(_evidence(out, settings))} "
+                f"{detection_words(out, settings)}")
+    rule = (f"a significant improvement (p < {settings['alpha']}), what is left "
+            "consistent with the error and a value inside its range would have named")
     if chosen:
         out["finding"] = f"{out['headline']}: {left}. {evidence}"
     elif len(tests) == 1:
@@ -482,6 +610,21 @@ def tested(found: dict, tests: list[dict], settings: dict) -> dict:
                           f"is more than partial: {left} ({rule} one); {added} came "
                           f"closest. {evidence}")
     return out
+
+
+def _tests_in_words(test: dict, settings: dict) -> str:
+    """A tested candidate's confirmation, in words."""
+    alpha = settings["alpha"]
+    words = (f"improvement F = {test['improvement_f']:.3g}, p = {test['improvement_p']:.2g}"
+             + ("" if test["improvement_p"] < alpha else ", not significant")
+             + f"; what is left against the error: p = {test['consistency_p']:.2g}"
+             + (", consistent" if test["consistency_p"] > alpha else ", more than error"))
+    if test["at_bound"]:
+        words += "; it is calibrated at the bound of its range, so it is not confirmed"
+    elif test["interval_at_bound"]:
+        words += ("; its 95 % interval reaches the bound of its range (the range may not "
+                  "hold the value)")
+    return words
 
 
 def _adding(settings: dict, name: str) -> str:
@@ -507,7 +650,10 @@ def headline(out: dict) -> str:
                 "the disagreement; these data cannot tell them apart")
     if out["significant"]:
         return "not explained: no candidate explains the disagreement"
-    return "no significant discrepancy: the model agrees with every measurement"
+    d = out["detection"]
+    return (f"no significant discrepancy: none beyond the detection limits, "
+            f"{d['lowest']['percent']:.0f}–{d['highest']['percent']:.0f} % by measured "
+            "value, could be seen")
 
 
 def residual_pattern(table: pd.DataFrame, settings: dict) -> list[dict]:
@@ -564,8 +710,15 @@ def _predicted_everywhere(evaluations: dict, condition: str, feature: str) -> bo
 
 
 def _finding(out: dict, settings: dict) -> str:
-    """The headline, then the evidence behind it, in one paragraph."""
-    return f"{out['headline']}. {_evidence(out, settings)}"
+    """The headline, then the evidence behind it and the detection limit, in one
+    paragraph."""
+    return f"{out['headline']}. {geometry_words(out['geometry'])}" \
+        f"{_sentence(_evidence(out, settings))} {detection_words(out, settings)}"
+
+
+def _sentence(text: str) -> str:
+    """``text`` ending with one full stop."""
+    return text.rstrip(". ") + "."
 
 
 def _evidence(out: dict, settings: dict) -> str:
@@ -573,6 +726,11 @@ def _evidence(out: dict, settings: dict) -> str:
     is not explained, its pattern and the measurements that would help."""
     where = (f"{out['significant']} of {out['points']} measured values disagree with the "
              f"model beyond measurement error (Holm, α = {settings['alpha']})")
+    if out["named"] and out.get("tested"):
+        # the signatures' verdict spoke of linear probes, not of the calibrated candidate
+        rank = [r["name"] for r in out["ranking"]].index(out["named"]) + 1
+        return (f"{where}; by its linear signature {out['named']} ranked {rank} of "
+                f"{len(out['ranking'])} candidates by AIC, and calibrated it is confirmed")
     if out["named"]:
         return f"{where}; {out['verdict']}"
     if out["indistinguishable"]:
@@ -641,10 +799,9 @@ def fit_effect(settings: dict, evaluations: dict, effect: str, centre: dict | No
     y = np.array([[e["predictions"][c][f][0] for c, f in points] for e in inside])
     replicates = _replicates(settings)
     mean = np.array([np.mean(replicates[p]) for p in points])
-    # the data's error relative to the measured mean (the model's packing spread included)
-    table = _residuals(settings, evaluations[_key(settings, baseline(settings))])
-    se = (np.hypot(table["measured_se"], table["predicted_se"])
-          / table["measured_mean"].abs()).to_numpy()
+    # the residuals' error, in log units (the model's packing spread included)
+    se = _residuals(settings, evaluations[_key(settings, baseline(settings))])[
+        "residual_se"].to_numpy()
     fit = fit_parameters(x, y, mean, se, default_factor_names(len(names)), lower, upper)
     interval = np.clip(fit.interval(), -1.0, 1.0)
     coded = {n: float(v) for n, v in zip(names, fit.coded, strict=True)}
@@ -661,9 +818,13 @@ def fit_effect(settings: dict, evaluations: dict, effect: str, centre: dict | No
         low, high = sorted((actual(interval[j, 0]), actual(interval[j, 1])))
         table.append({"parameter": name, "coded": coded[name], "value": actual(coded[name]),
                       "ci95_low": low, "ci95_high": high,
-                      "at_region_bound": fit.at_bound[j]})
+                      "at_region_bound": fit.at_bound[j],
+                      "at_range_bound": bool(abs(coded[name]) >= 1.0 - RANGE_EDGE),
+                      "interval_at_range_bound": bool(interval[j, 0] <= -1.0 + RANGE_EDGE
+                                                      or interval[j, 1] >= 1.0 - RANGE_EDGE)})
     return {"effect": effect, "coded": full, "parameters": table, "chi2": fit.chi2,
             "dof": fit.dof, "scale": fit.scale, "design_points": len(inside),
+            "surface_se": list(fit.surface_se),
             "half_width": half_width}
 
 
@@ -729,7 +890,7 @@ class Discrepancy:
                 evaluations: dict) -> StageOutcome:
         outputs = {"evaluations": list(evaluations.values())}
         if stage == "signatures":
-            found = analyse(settings, evaluations)
+            found = analyse(settings, evaluations, study)
             found["queue"] = test_queue(found, settings)
             found["added"] = found["queue"][0] if found["queue"] else None
             if found["added"]:
@@ -747,17 +908,26 @@ class Discrepancy:
         """The residuals at the tested candidate's calibrated value; the next candidate
         is tested unless this one explains the disagreement or none is left."""
         calibration = campaign["outputs"]["calibration"]
-        after = _residuals(settings, evaluations[_key(settings, calibration["coded"])])
+        base = evaluations[_key(settings, baseline(settings))]
+        before = _residuals(settings, base)
+        after = _residuals(settings, evaluations[_key(settings, calibration["coded"])],
+                           error_from=base)
         found = campaign["outputs"]["discrepancy"]
-        before = found["weighted_rms"]
-        gap = weighted_rms(after["residual"], after["residual_se"])
-        floor = noise_floor(after["residual_se"])
+        se = before["residual_se"]
+        gap = weighted_rms(after["log_residual"], se)
+
+        tested_names = [p.name for p in candidates_of(settings)[found["added"]].parameters]
+        rows = [r for r in calibration["parameters"] if r["parameter"] in tested_names]
+        at_bound = any(r["at_range_bound"] for r in rows)
+        check = confirmation(before["log_residual"], after["log_residual"], se,
+                             len(calibration["parameters"]), float(np.median(before["df"])),
+                             settings["alpha"], at_bound)
         result = {"residuals": records(after), "weighted_rms": gap,
                   "significant": int(after["significant"].sum()),
-                  "gap_reduction": 1.0 - gap / before if before else 0.0,
-                  "noise_floor": floor,
-                  "removable_share": (before - gap) / (before - floor)
-                  if before > floor else None}
+                  "gap_reduction": 1.0 - gap / found["weighted_rms"]
+                  if found["weighted_rms"] else 0.0,
+                  "noise_floor": noise_floor(se), "confirmation": check.as_dict(),
+                  "interval_at_bound": any(r["interval_at_range_bound"] for r in rows)}
         tests = [*campaign["outputs"].get("tests", []),
                  {"candidate": found["added"], "calibration": calibration, "after": result}]
         queue = found.get("queue") or [found["added"]]

@@ -171,6 +171,19 @@ def test_responses_of_a_known_curve():
     assert r["work_to_failure_j"] == pytest.approx(0.5 * 100 * 1e-3)
 
 
+def test_a_two_peak_curve_takes_its_stiffness_from_the_first_rise():
+    """Issue 34's tension curve: 480 N at 0.96 mm, a drop, then 506 N at 3.05 mm. The
+    10–50 % window of the higher peak used to span the drop and the second rise."""
+    d = np.concatenate([np.linspace(0, 0.96e-3, 25), np.linspace(1.0e-3, 1.3e-3, 7),
+                        np.linspace(1.4e-3, 3.05e-3, 20)])
+    first = 5e5 * d[:25]
+    fallen = np.linspace(300.0, 120.0, 7)
+    second = 120.0 + (506.0 - 120.0) * (d[32:] - 1.4e-3) / (3.05e-3 - 1.4e-3)
+    r = responses_of(d, np.concatenate([first, fallen, second]))
+    assert r["peak_force_n"] == pytest.approx(506.0)
+    assert r["initial_stiffness_n_per_m"] == pytest.approx(5e5)
+
+
 def short_tension(threads: int):
     """The tension test on a 16 mm specimen, a third of the stem (421 spheres, 1,208
     bonds): every kernel of the full test at a third of its cost."""

@@ -6,6 +6,8 @@ import statsmodels.api as sm
 from scipy import stats
 
 from doe.discrepancy import (
+    confirmation,
+    detection_limit,
     fit_parameters,
     fit_signature,
     holm,
@@ -52,7 +54,8 @@ def test_residuals_have_t_tests_and_holm_adjusted_p_values():
     cv, df = pooled_cv(replicates)["f"]
     row = table.set_index("condition").loc["c2"]
     assert row["residual"] == pytest.approx(0.10)
-    assert row["residual_se"] == pytest.approx(cv * 110 / np.sqrt(5) / 100)
+    assert row["log_residual"] == pytest.approx(np.log(1.10))
+    assert row["residual_se"] == pytest.approx(cv / np.sqrt(5))
     assert row["df"] == df == 12
     assert row["p_value"] == pytest.approx(2 * stats.t.sf(abs(row["t"]), 12))
     # Holm by hand: sorted p times (m − rank + 1), running maximum, capped at 1
@@ -74,14 +77,77 @@ def test_a_model_error_enters_with_welch_degrees_of_freedom():
 
 
 def test_the_packing_scatter_is_pooled_per_test_and_feature():
-    # two tension conditions (4 packings each) pool; bending (1 packing) adds nothing
+    """Two tension conditions on the same 4 packings pool their CV, but on the 3 degrees
+    of freedom of 4 packings: they are not independent estimates (issue 34: tension and
+    wet tension, bit-identical, got 9 from 4 packings); bending (1 packing) adds nothing."""
     spread = {("tension", "f"): (100.0, 10.0, 4), ("tension-fast", "f"): (200.0, 40.0, 4),
               ("bending", "f"): (50.0, 0.0, 1)}
     groups = {"tension": "tension", "tension-fast": "tension", "bending": "bending"}
     pooled = pooled_packing_cv(spread, groups)
-    assert pooled[("tension", "f")] == (pytest.approx(np.sqrt((3 * 0.1**2 + 3 * 0.2**2) / 6)),
-                                        6)
+    assert pooled[("tension", "f")] == (pytest.approx(np.sqrt((0.1**2 + 0.2**2) / 2)), 3)
     assert pooled[("bending", "f")] == (0.0, 0)
+    identical = pooled_packing_cv({("tension", "f"): (100.0, 10.0, 4),
+                                   ("tension-wet", "f"): (100.0, 10.0, 4)},
+                                  {"tension": "tension", "tension-wet": "tension"})
+    assert identical[("tension", "f")] == (pytest.approx(0.1), 3)
+
+
+def test_a_point_measured_at_half_the_model_is_as_far_as_one_at_twice_it():
+    """Issue 34: the measurement's error scaled with the measured mean but was divided by
+    the prediction, so a point measured low got the smaller relative error."""
+    replicates = {("low", "f"): [45.0, 50.0, 55.0], ("high", "f"): [180.0, 200.0, 220.0]}
+    table = residual_table(replicates, {k: (100.0, 5.0, 3) for k in replicates})
+    low, high = (table.set_index("condition").loc[c] for c in ("low", "high"))
+    assert low["residual_se"] == pytest.approx(high["residual_se"])
+    assert low["t"] == pytest.approx(-high["t"])
+    assert (low["residual"], high["residual"]) == (pytest.approx(-0.5), pytest.approx(1.0))
+
+
+def test_the_detection_limit_is_the_move_seen_with_80_percent_power():
+    """The limit (t_{1−α/2m} + t_0.8)·se: a move of that size is found with probability
+    about 0.8 by the two-sided t test at α/m, checked on the noncentral t distribution."""
+    se, df, m, alpha = 0.05, 10.0, 4, 0.05
+    limit = detection_limit(se, df, m, alpha)
+    critical = stats.t.ppf(1 - alpha / (2 * m), df)
+    power = stats.nct.sf(critical, df, limit / se) + stats.nct.cdf(-critical, df, limit / se)
+    assert power == pytest.approx(0.8, abs=0.02)
+    replicates = {(c, "f"): [95.0, 100.0, 105.0] for c in ("a", "b")}
+    table = residual_table(replicates, {k: (100.0, 0.0, 0) for k in replicates}, alpha)
+    expected = detection_limit(table["residual_se"], table["df"], 2, alpha)
+    assert table["detectable"].to_numpy() == pytest.approx(np.expm1(expected))
+
+
+def test_a_fit_that_halves_a_gap_the_error_cannot_hold_is_not_confirmed():
+    rng = np.random.default_rng(2)
+    se = np.full(12, 0.02)
+    before = 0.10 + se * rng.standard_normal(12)
+    halved = confirmation(before, before / 2, se, 1, df_error=20, alpha=0.05)
+    assert halved.improvement_p < 0.05 and halved.consistency_p < 0.05
+    assert not halved.confirmed
+    explained = confirmation(before, se * rng.standard_normal(12), se, 1, 20, 0.05)
+    assert explained.confirmed
+    assert not confirmation(before, se * rng.standard_normal(12), se, 1, 20, 0.05,
+                            at_bound=True).confirmed
+
+
+def test_a_gap_that_grew_is_never_confirmed_even_with_no_point_significant():
+    """Issue 34: ``confirms()`` took "no point significant" as enough, even where the gap
+    grew."""
+    se = np.full(6, 0.2)
+    before = np.array([0.05, -0.04, 0.06, 0.02, -0.03, 0.04])
+    grown = confirmation(before, 1.5 * before, se, 1, 20, 0.05)
+    assert grown.improvement_p == 1.0 and not grown.confirmed
+
+
+def test_the_improvement_test_does_not_loosen_with_the_noise():
+    """The same residuals weighted with 3 times the error: the extra-sum-of-squares F is
+    the same (issue 34: the share of the gap above the noise floor grew with the floor)."""
+    rng = np.random.default_rng(5)
+    before, after = 0.1 + 0.02 * rng.standard_normal(12), 0.05 * rng.standard_normal(12)
+    quiet = confirmation(before, after, np.full(12, 0.02), 1, 20, 0.05)
+    noisy = confirmation(before, after, np.full(12, 0.06), 1, 20, 0.05)
+    assert noisy.improvement_f == pytest.approx(quiet.improvement_f)
+    assert noisy.improvement_p == pytest.approx(quiet.improvement_p)
 
 
 def test_a_feature_without_replicates_is_refused_naming_it():

@@ -44,3 +44,13 @@ def box_behnken_with_results(client: TestClient, name: str) -> tuple[dict, list[
                          json={"kind": "box-behnken", "factors": ["A", "B", "C"],
                                "seed": 4}).json()
     return design, post_standin_results(client, design["id"])
+
+
+def external_study(client: TestClient, name: str) -> dict:
+    """A new study of the stand-in stem's factors, simulated elsewhere, measuring
+    Fb_N = 600 N."""
+    created = client.post(f"{API}/studies", json={**STUDY, "name": name,
+                                                  "simulator": "external",
+                                                  "measured": {"Fb_N": 600.0}})
+    assert created.status_code == 201, created.text
+    return created.json()

@@ -8,7 +8,7 @@ import pytest
 import statsmodels.formula.api as smf
 from scipy import stats
 
-from tests.service.api.contract import API
+from tests.service.api.contract import API, external_study
 from tests.service.fitted import polynomial
 from tests.service.server import STUDY
 
@@ -23,9 +23,7 @@ def noisy_plane(coded: dict, rng: np.random.Generator) -> float:
 @pytest.fixture(scope="module")
 def fitted(api):
     """An external Box–Behnken design with noisy results posted, and its quadratic fit."""
-    study = api.post(f"{API}/studies", json={**STUDY, "name": "confirmed stem",
-                                             "simulator": "external",
-                                             "measured": {"Fb_N": 600.0}}).json()
+    study = external_study(api, "confirmed stem")
     design = api.post(f"{API}/studies/{study['id']}/designs",
                       json={"kind": "box-behnken", "factors": ["A", "B", "C"]}).json()
     runs = api.get(f"{API}/designs/{design['id']}/runs").json()["items"]

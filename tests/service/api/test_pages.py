@@ -3,6 +3,7 @@ process, the login and its session cookie, the pages' content, the upload previe
 stores nothing until asked; on a real uvicorn server, a user's journey in headless Chromium
 with no console error and no request leaving the host."""
 
+import html
 import io
 import re
 import time
@@ -277,6 +278,35 @@ def test_a_new_design_form_names_the_bad_field_and_stores_nothing(guarded, exter
     assert len(after["items"]) == before
 
 
+def test_the_new_design_form_evaluates_the_design_before_it_runs(guarded, external):
+    """The study page's "Evaluate it first": the API's evaluation of the design the form
+    describes (the external study measures Fb_N = 628 N, so a CV of 5 % is σ = 31.4 N),
+    shown on the study page with the form kept; nothing is stored."""
+    study, _ = external
+    client = logged_in(guarded)
+    before = guarded.get(f"{API}/studies/{study['id']}/designs", headers=AUTH).json()
+    form = {"kind": "box-behnken", "factors": ["A", "B", "C"], "center_points": "3",
+            "seed": "4", "packings": "3", "sigma_percent": "5", "effect_percent": "10"}
+    reply = client.post(f"/studies/{study['id']}/designs/evaluate", data=form)
+    assert reply.status_code == 200, reply.text[-2000:]
+    api = guarded.post(f"{API}/studies/{study['id']}/designs/evaluation", headers=AUTH,
+                       json={"design": {"kind": "box-behnken", "factors": ["A", "B", "C"],
+                                        "seed": 4, "packings": 3}, "response": "Fb_N",
+                             "sigma_percent": 5.0, "effect_percent": 10.0}).json()
+    answers = [html.unescape(a) for a in re.findall(r'<p class="note answer">([^<]*)</p>',
+                                                    reply.text)]
+    assert answers == [f"{a[:1].upper()}{a[1:]}." for a in api["answers"]]
+    assert 'id="evaluation-terms"' in reply.text and 'id="figure-fds"' in reply.text
+    assert re.search(r'<td>A\^2</td><td class="num">1\.0\d*</td><td class="num">', reply.text)
+    assert 'name="packings" value="3"' in reply.text.replace("\n", " ")
+    after = guarded.get(f"{API}/studies/{study['id']}/designs", headers=AUTH).json()
+    assert after == before
+    bad = client.post(f"/studies/{study['id']}/designs/evaluate",
+                      data={**form, "sigma_percent": "lots"})
+    assert bad.status_code == 422
+    assert re.search(r'id="sigma_percent-error">[^<]*not a number', bad.text)
+
+
 def test_a_paths_best_step_is_numbered_as_its_table(guarded):
     """A steepest-ascent path on the stand-in surface (B alone, so the force rises along
     it; its results posted): the best step the page names is the table's row, numbered
@@ -369,7 +399,11 @@ def test_the_report_of_a_design_without_analyses_says_so_and_needs_the_session(g
     reply = logged_in(guarded).get(path)
     assert reply.status_code == 200
     assert "No analysis of this design is stored yet." in reply.text
-    assert "<script" not in reply.text  # no figure, so no plotly.js
+    # its evaluation as its runs stand: a 15-run Box–Behnken in 3 factors, quadratic
+    assert "The design's evaluation, as its runs stand" in reply.text
+    dof = re.search(r'id="evaluation-dof">.*?<tbody><tr>(.*?)</tr>', reply.text, re.S)[1]
+    assert re.findall(r">(\d+)</td>", dof) == ["15", "9", "5", "2", "3"]
+    assert 'id="figure-evaluation-fds"' in reply.text and "<script" in reply.text
 
 
 def test_the_guarded_servers_first_log_line_says_so(server, folder):
@@ -438,7 +472,23 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
             box.style.width = '';
             return split;""")
         assert split == []
+        # the design evaluated before it runs, its FDS drawn, the form kept as it was
         driver.find_element(By.CSS_SELECTOR, "#new-design input[value='H']").click()
+        for name, value in (("packings", "3"), ("sigma_percent", "5")):
+            field = driver.find_element(By.ID, name)
+            field.clear()
+            field.send_keys(value)
+        driver.find_element(By.ID, "evaluate").click()
+        wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, "#figure-fds .main-svg"))
+        assert "over 80 % of the region" in driver.find_element(By.ID, "evaluation").text
+        fds = figure_data(driver, "figure-fds")
+        driver.execute_script("document.getElementById('evaluation').scrollIntoView()")
+        check(driver, "study-evaluation")
+        assert not driver.find_element(By.CSS_SELECTOR,
+                                       "#new-design input[value='H']").is_selected()
+        packings = driver.find_element(By.ID, "packings")
+        packings.clear()
+        packings.send_keys("1")  # the design itself on one packing per point
         driver.find_element(By.CSS_SELECTOR, "#new-design button").click()
         wait.until(lambda d: re.fullmatch(rf"{server}/designs/\d+", d.current_url))
         design_id = int(driver.current_url.rsplit("/", 1)[1])
@@ -578,6 +628,11 @@ def test_a_users_journey_in_chromium_logs_no_error_and_stays_on_the_host(server,
                    for e in driver.find_elements(By.CSS_SELECTOR, ".opblock-summary-path"))
         check(driver, "docs")
     assert problems == {name: {"errors": [], "off_host": []} for name in problems}
+    # the FDS curve drawn is the standard error of the mean prediction, rising with the
+    # fraction of the region
+    (curve,) = fds["data"]
+    assert curve["x"][0] == 0.0 and curve["x"][-1] == 1.0
+    assert curve["y"] == sorted(curve["y"]) and curve["y"][0] > 0
     assert http.get(f"{API}/runs/{run_id}", headers=AUTH).json()["result"]["responses"] == {
         "Fb_N": corrected}
     # the confirmation table as the page shows it is the API's, and the plane behind the

@@ -12,7 +12,7 @@ import pytest
 
 from service.api.schemas import DiscrepancyIn
 from service.cli.main import main
-from service.workflows.discrepancy import Discrepancy, discrepancy_settings
+from service.workflows.discrepancy import Discrepancy, DiscrepancyError, discrepancy_settings
 from service.workflows.discrepancy_catalogue import EFFECTS, EffectParameter, parameter_candidate
 from service.workflows.driver import LocalRunner, run_locally
 from tests.service.inprocess import app_client
@@ -139,8 +139,16 @@ def test_measurements_that_agree_with_the_model_are_a_null_finding(api, runner):
     assert campaign["state"] == "succeeded" and campaign["stage"] == "done"
     found = campaign["outputs"]["discrepancy"]
     assert found["named"] is None and found["significant"] == 0
-    assert found["finding"].startswith("no significant discrepancy")
+    assert found["finding"].startswith("no significant discrepancy: none beyond the "
+                                       "detection limits")
     assert "calibration" not in campaign["outputs"]
+    # the limits are the residuals' own: the move each test sees with 80 % power
+    limits = {(r["condition"], r["feature"]): r["detectable"] for r in found["residuals"]}
+    worst = found["detection"]["highest"]
+    assert worst["percent"] == pytest.approx(100 * max(limits.values()))
+    assert f"{worst['percent']:.0f} % ({worst['feature']} in {worst['condition']})" in \
+        found["finding"]
+    assert "3 degrees of freedom" in found["finding"]  # 4 model packings, said to be few
 
 
 def test_an_effect_outside_the_catalogue_is_not_explained_and_nothing_is_named(service):
@@ -162,10 +170,10 @@ def test_an_effect_outside_the_catalogue_is_not_explained_and_nothing_is_named(s
     assert found["finding"].startswith("not explained: no candidate explains the disagreement")
     assert "partial" in found["finding"]
     assert {t["candidate"] for t in found["tests"]} <= {"moisture", "strength_scatter"}
-    assert not any(t["significant"] == 0 or t["removable_share"] >= 0.7
-                   for t in found["tests"])
+    assert not any(t["improvement_p"] < 0.05 and t["consistency_p"] > 0.05
+                   and not t["at_bound"] for t in found["tests"])
     after = campaign["outputs"]["after"]
-    assert after["significant"] > 0 and after["removable_share"] < 0.7
+    assert after["significant"] > 0 and not after["confirmation"]["confirmed"]
     assert after["noise_floor"] < found["weighted_rms"]
     pattern = found["pattern"]
     assert pattern and {p["rig"] for p in pattern} <= {"three-point-bending", "compression"}
@@ -176,7 +184,7 @@ def test_an_effect_outside_the_catalogue_is_not_explained_and_nothing_is_named(s
                      params={"format": "html"}).text
     assert "Not explained: no candidate explains the disagreement." in page
     assert "Where the unexplained disagreement lies" in page
-    assert "of the removable gap was removed" in page
+    assert "not confirmed" in page and "Under one error model" in page
     assert "The candidates tested, calibrated in turn" in page
 
 
@@ -198,6 +206,15 @@ def test_a_mis_calibrated_model_parameter_is_named_with_how_far_it_is_off(api, r
     assert found["headline"] == ("named: the model's parameter A is off, by about "
                                  f"{100 * found['parameter_change']:+.0f} %, confirmed by "
                                  "re-calibrating it")
+    # the evidence of a confirmed name is its calibration, not the signatures' verdict on
+    # the other candidates (issue 34: it quoted them calling it inadequate)
+    assert "inadequate" not in found["finding"]
+    assert "by its linear signature A ranked" in found["finding"]
+    # one error model: the residuals after carry the calibrated model's standard errors
+    before = {(r["condition"], r["feature"]): r["residual_se"] for r in found["residuals"]}
+    after = {(r["condition"], r["feature"]): r["residual_se"]
+             for r in campaign["outputs"]["after"]["residuals"]}
+    assert after == pytest.approx(before, rel=1e-12)
     (row,) = campaign["outputs"]["calibration"]["parameters"]
     # within three of its 95 % half-widths (one seed; the interval is about ±0.5 %)
     half_width = (row["ci95_high"] - row["ci95_low"]) / 2
@@ -217,10 +234,11 @@ def test_the_command_line_runs_an_analysis_and_writes_its_reports(service, tmp_p
     assert printed.splitlines()[0] == ("named: interface is the most likely missing effect, "
                                        "confirmed by adding and calibrating it")
     assert "interface.strength_ratio = " in printed
-    assert "noise floor" in printed and "of the removable gap" in printed
+    assert "noise floor" in printed and "confirmed)" in printed
+    assert "a move is seen (80 % power)" in printed  # the detection limit
     tested = [line for line in printed.splitlines() if line.startswith("  tested ")]
     assert len(tested) == 1 and tested[0].startswith("  tested interface: gap ")
-    assert tested[0].endswith("points still disagree") and "removable gap removed" in tested[0]
+    assert tested[0].endswith("points still disagree") and "improvement p" in tested[0]
     assert (tmp_path / "out" / "report.html").exists()
     assert (tmp_path / "out" / "gap.csv").exists()
 
@@ -333,3 +351,71 @@ def test_asked_to_retune_a_bond_parameter_it_calibrates_both_with_intervals(api,
     moisture = rows["moisture.softening_per_percent"]
     assert moisture["ci95_low"] < 0.012 < moisture["ci95_high"]
     assert campaign["outputs"]["after"]["gap_reduction"] > 0.8
+
+
+def one_point(values, packing_sd: float, packings: int = 4) -> tuple[dict, dict]:
+    """Settings and the model's evaluation for one measured value of feature f, against a
+    model prediction of 100 with ``packing_sd`` between its packings."""
+    settings = {"measurements": [{"name": "c", "replicates": [{"f": v} for v in values]}],
+                "features": ["f"], "alpha": 0.05, "detect_percent": 10.0,
+                "specimens": packings}
+    return settings, {"predictions": {"c": {"f": [100.0, packing_sd / math.sqrt(packings),
+                                                  packings]}}}
+
+
+def test_what_would_help_names_the_specimens_that_bring_a_ten_percent_move_into_view():
+    from service.workflows.discrepancy import _residuals, detection
+
+    settings, evaluation = one_point([85.0, 100.0, 115.0], packing_sd=2.0)
+    table = _residuals(settings, evaluation)
+    (advice,) = detection(table, settings, evaluation)["helps"]
+    row = table.iloc[0]
+    multiplier = math.log1p(row["detectable"]) / row["residual_se"]
+    cv_f, cv_p = row["measured_se"] / row["measured_mean"] * math.sqrt(3), 0.02
+
+    def limit(n, packings=4):
+        return multiplier * math.sqrt(cv_f**2 / n + cv_p**2 / packings)
+
+    n = advice["specimens"]
+    assert limit(n) <= math.log1p(0.10) < limit(n - 1)
+    assert advice["specimens_now"] == 3 and advice["packings"] is None  # packings can't
+
+
+def test_when_the_packings_hide_a_move_what_would_help_says_both():
+    from service.workflows.discrepancy import _residuals, detection
+
+    settings, evaluation = one_point([80.0, 100.0, 120.0], packing_sd=20.0)
+    table = _residuals(settings, evaluation)
+    (advice,) = detection(table, settings, evaluation)["helps"]
+    assert advice["specimens"] is None and advice["packings"] is None
+
+
+def test_specimens_measured_thicker_than_the_model_are_named_in_the_finding(api, runner):
+    """Issue 34: stems 12 % thicker than the model's were read as a bond parameter; the
+    measurements may state their geometry, and the finding compares it with the model's
+    (the study's specimen here is dem_core's 8 mm stem, 48 mm long)."""
+    data = measured({}, seed=3)
+    data[0]["geometry"] = {"diameter_m": 0.00896, "length_m": 0.048}
+    campaign = analysed(api, runner, measurements=data)
+    found = campaign["outputs"]["discrepancy"]
+    assert found["geometry"] == [{"condition": "bending", "size": "diameter_m",
+                                  "measured": 0.00896, "model": 0.008,
+                                  "difference": pytest.approx(0.12)}]
+    assert ("in bending the specimens' diameter is 8.96 mm against the model's 8 mm "
+            "(+12 %)") in found["finding"]
+
+
+def test_the_analysis_runs_at_the_study_s_resolution_or_a_finer_one(api):
+    _, study = api  # at the coarse resolution
+    body = DiscrepancyIn(model={"parameters": {"A": 1e11}}, measurements=measured({}),
+                         fidelity="paper").model_dump()
+    settings = discrepancy_settings(body, study, {"A": 1e11})
+    designs = Discrepancy().start("signatures", study, settings, {"outputs": {}})
+    assert {d.parameters["study_overrides"]["specimen"]["fidelity"] for d in designs} == {
+        "paper"}
+    fast = {**study, "specimen": {"fidelity": "fast"}}
+    coarser = DiscrepancyIn(model={"parameters": {"A": 1e11}}, measurements=measured({}),
+                            fidelity="coarse").model_dump()
+    with pytest.raises(DiscrepancyError, match="fidelity: 'coarse' is coarser than the "
+                                               "study's 'fast'"):
+        discrepancy_settings(coarser, fast, {"A": 1e11})
