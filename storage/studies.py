@@ -33,13 +33,16 @@ class FactorSpec:
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of a new design."""
+    """One run of a new design; with ``copied`` (an earlier run's ``responses``,
+    ``curve``, ``engine_version`` and its ``run_id``) it is written succeeded with that
+    result, source "copied": a run already done, held fixed in an augmented design."""
 
     std_order: int
     run_order: int
     coded: dict
     actual: dict
     seed: int
+    copied: dict | None = None
 
 
 def create_study(db: Database, name: str, factors: Sequence[FactorSpec],
@@ -72,18 +75,27 @@ class DesignSpec:
 
 
 def add_design(session, study_id: int, spec: DesignSpec) -> int:
-    """Insert a design and all its runs (queued) inside an open write session."""
+    """Insert a design and all its runs (queued, or succeeded with a copied result)
+    inside an open write session."""
     now = time.time()
     design = DesignRow(study_id=study_id, kind=spec.kind, parameters=spec.parameters or {},
                        factor_names=list(spec.factor_names), coded_matrix=spec.coded_matrix,
                        external=spec.external, created_unix_s=now)
     session.add(design)
     session.flush()
-    session.add_all(RunRow(design_id=design.id, std_order=r.std_order,
-                           run_order=r.run_order, coded=r.coded, actual=r.actual,
-                           seed=r.seed, external=spec.external,
-                           max_attempts=spec.max_attempts, queued_unix_s=now)
-                    for r in spec.runs)
+    rows = [RunRow(design_id=design.id, std_order=r.std_order, run_order=r.run_order,
+                   coded=r.coded, actual=r.actual, seed=r.seed, external=spec.external,
+                   max_attempts=spec.max_attempts, queued_unix_s=now,
+                   **({"state": "succeeded", "attempt": 1, "progress": 1.0,
+                       "finished_unix_s": now} if r.copied else {}))
+            for r in spec.runs]
+    session.add_all(rows)
+    session.flush()
+    session.add_all(ResultRow(run_id=row.id, attempt=1, responses=r.copied["responses"],
+                              curve=r.copied.get("curve") or {},
+                              engine_version=r.copied["engine_version"], source="copied",
+                              created_unix_s=now)
+                    for row, r in zip(rows, spec.runs, strict=True) if r.copied)
     return design.id
 
 

@@ -30,6 +30,7 @@ from doe.errors import DataError, DoeError, Problem
 from service.api import API_PREFIX
 from service.api.analyses import analyse_design, optimise_design
 from service.api.assets import mount_assets, swagger_page
+from service.api.augmentations import augment_design
 from service.api.confirmations import confirmation_result, create_confirmation
 from service.api.creation import create_design, create_study
 from service.api.downloads import csv_download, csv_text_download, file_download
@@ -57,6 +58,7 @@ from service.api.runsheets import (
 from service.api.scatter import study_scatter
 from service.api.schemas import (
     AnalysisIn,
+    AugmentationIn,
     CampaignIn,
     ConfirmationIn,
     DesignEvaluationIn,
@@ -234,6 +236,13 @@ def create_app(settings: Settings, start_workers: bool = True) -> FastAPI:
     @app.post(f"{api}/studies/{{study_id}}/designs", status_code=201, dependencies=guard)
     def new_design(study_id: Id, body: DesignIn):
         return create_design(database, study_id, body)
+
+    @app.post(f"{api}/designs/{{design_id}}/augmentation", status_code=201,
+              dependencies=guard)
+    def augmentation(design_id: Id, body: AugmentationIn):
+        """A new design: this one's runs with results held fixed (copied), and new runs
+        beside them (more packings, a fold-over, or axial points)."""
+        return augment_design(database, design_id, body)
 
     @app.get(f"{api}/studies/{{study_id}}/scatter", dependencies=guard)
     def scatter(study_id: Id):

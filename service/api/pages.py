@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import binascii
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
@@ -18,15 +19,18 @@ from urllib.parse import quote, urlsplit
 
 from fastapi import APIRouter, Depends, Form, HTTPException, Request, UploadFile
 from fastapi.responses import HTMLResponse, RedirectResponse
+from pydantic import BaseModel
 
 from dem_core.failure import MODES as FAILURE_MODES
 from doe.analysis import MODELS
 from doe.errors import DataError, DoeError
 from service.api.analyses import analyse_design, optimise_design
+from service.api.augmentations import augment_design
 from service.api.confirmations import confirmation_result, create_confirmation
 from service.api.creation import create_design, create_study
 from service.api.evaluations import evaluate_new_design
 from service.api.forms import (
+    AUGMENT_FIELDS,
     DESIGN_FIELDS,
     EVALUATION_FIELDS,
     NEW_FACTOR_ROWS,
@@ -36,6 +40,7 @@ from service.api.forms import (
     factor_ranges,
     field_errors,
     form_fields,
+    integer_field,
     message_of,
     number_field,
     problem_fields,
@@ -48,6 +53,7 @@ from service.api.results import correct_run_result, withdraw_run_result
 from service.api.runsheets import SEED_NOTE, actual_header, response_names, with_sheet_urls
 from service.api.scatter import study_scatter
 from service.api.schemas import (
+    AugmentationIn,
     ConfirmationIn,
     DesignEvaluationIn,
     DesignIn,
@@ -204,6 +210,27 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
         return render("study_new.html.j2", request, status_code=422, form=form, errors=errors,
                       rows=max(NEW_FACTOR_ROWS, len(rows) + 2, max(rows, default=0) + 3))
 
+    def made(model: type[BaseModel], body: dict, errors: dict[str, str],
+             fields: tuple[str, ...], make: Callable[[BaseModel], dict],
+             data_errors: Callable[[DataError], dict[str, str]]
+             ) -> tuple[RedirectResponse | None, dict[str, str]]:
+        """``body`` validated as ``model`` and made (``make``, a design), answered by a
+        redirect to the design's page; else None and the errors by form field (a
+        DataError's by ``data_errors``, another refusal's on the first field; a missing
+        study or design stays a 404)."""
+        valid, errors = validated(model, body, errors, lambda e: field_errors(e, fields))
+        if valid is None or errors:
+            return None, errors
+        try:
+            design = make(valid)
+        except DataError as err:
+            return None, data_errors(err)
+        except (DoeError, HTTPException) as err:
+            if isinstance(err, HTTPException) and err.status_code == 404:
+                raise
+            return None, {fields[0]: message_of(err)}
+        return RedirectResponse(f"/designs/{design['id']}", status_code=303), {}
+
     def study_context(study_id: int) -> dict:
         study = found(studies.get_study(database, study_id), "study", study_id)
         return {"study": study,
@@ -258,16 +285,11 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
         same_origin(request)
         form = await request.form()
         body, errors = design_request(form)
-        valid, errors = validated(DesignIn, body, errors,
-                                  lambda e: field_errors(e, DESIGN_FIELDS))
-        if valid is not None and not errors:
-            try:
-                design = create_design(database, study_id, valid)
-                return RedirectResponse(f"/designs/{design['id']}", status_code=303)
-            except DataError as err:
-                errors = problem_fields(err, DESIGN_FIELDS)
-            except DoeError as err:
-                errors = {"kind": str(err)}
+        done, errors = made(DesignIn, body, errors, DESIGN_FIELDS,
+                            lambda valid: create_design(database, study_id, valid),
+                            lambda err: problem_fields(err, DESIGN_FIELDS))
+        if done:
+            return done
         shown = ({k: form.get(k, "") for k in (*DESIGN_FIELDS, *EVALUATION_FIELDS)}
                  | {"factors": form.getlist("factors")})
         return render("study.html.j2", request, status_code=422, evaluation=None,
@@ -367,11 +389,34 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
                 if isinstance(err, HTTPException) and err.status_code == 404:
                     raise
                 errors["response"] = message_of(err)
+        return design_page_refusing(request, design_id, errors, {
+            "response": response, "model": model, "target": target})
+
+    def design_page_refusing(request: Request, design_id: int, errors: dict[str, str],
+                             form: dict) -> HTMLResponse:
+        """The design page again, answering 422, with a form's errors by its fields."""
         context = design_context(design_id)
         return render("design.html.j2", request, status_code=422, stored=None,
-                      analysable=analysable(context), errors=errors,
-                      form={"response": response, "model": model, "target": target},
+                      analysable=analysable(context), errors=errors, form=form,
                       models=MODELS, **context)
+
+    @router.post("/designs/{design_id}/augment")
+    def augment_form(request: Request, design_id: int, augmentation: str = Form(...),
+                     packings: str = Form("1"), center_points: str = Form("2")):
+        """Augment the design (the API's augmentation), then show the new design."""
+        require_login(request)
+        same_origin(request)
+        form = {"augmentation": augmentation, "packings": packings,
+                "center_points": center_points}
+        numbers: dict[str, str] = {}
+        body = {"kind": augmentation} | {
+            name: value for name in ("packings", "center_points")
+            if (value := integer_field(form[name], name, numbers)) is not None}
+        done, errors = made(AugmentationIn, body, numbers, AUGMENT_FIELDS,
+                            lambda valid: augment_design(database, design_id, valid),
+                            lambda err: {"augmentation": "; ".join(
+                                p.message for p in err.problems)})
+        return done or design_page_refusing(request, design_id, errors, form)
 
     @router.get("/analyses/{analysis_id}")
     def analysis_page(request: Request, analysis_id: int):

@@ -125,6 +125,19 @@ class DesignIn(Strict):
         return names
 
 
+class AugmentationIn(Strict):
+    """A design's augmentation into a new design, its done runs held fixed: ``packings``
+    more for every point; a two-level design's ``fold-over`` (every sign reversed); or
+    ``axial`` points at ±``alpha`` (default the rotatable (runs)^(1/4)) with
+    ``center_points``, a central composite design. New runs use the design's packings."""
+
+    kind: Literal["packings", "fold-over", "axial"]
+    packings: int = Field(default=1, ge=1, le=20)
+    alpha: Number | None = Field(default=None, gt=0, le=3)
+    center_points: int = Field(default=2, ge=0, le=20)
+    seed: Seed = 0
+
+
 class DesignEvaluationIn(Strict):
     """A design to judge before it runs: the new design's request (nothing is stored),
     the model to judge it for (the kind's default when unset), and the error: ``sigma`` in
