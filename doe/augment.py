@@ -43,6 +43,51 @@ def axial_points(factors: int, alpha: float, center_points: int = 1) -> np.ndarr
     return np.vstack([axial, np.zeros((center_points, factors))])
 
 
+def grid_candidates(factors: int) -> np.ndarray:
+    """The 3^k grid of coded levels −1, 0, +1: the candidate points of a D-optimal
+    augmentation."""
+    axes = np.meshgrid(*([np.array([-1.0, 0.0, 1.0])] * factors), indexing="ij")
+    return np.column_stack([a.ravel() for a in axes])
+
+
+def d_optimal_additions(existing, candidates, factors: Sequence[str], model: str,
+                        runs: int) -> np.ndarray:
+    """``runs`` candidate points (repeats allowed) that, added to the ``existing`` runs
+    held fixed, maximise det(XᵀX) of ``model``: sequential addition of the point of
+    largest prediction variance, then Fedorov exchanges of an added point for a candidate
+    while the determinant grows (Atkinson, Donev and Tobias, ch. 12)."""
+    names = list(factors)
+    terms = model_terms(tuple(names), model)
+
+    def rows(points) -> np.ndarray:
+        return model_matrix(pd.DataFrame(np.asarray(points, float), columns=names),
+                            terms).to_numpy()
+
+    fixed, pool = rows(existing), rows(candidates)
+    ridge = 1e-9 * np.eye(pool.shape[1])  # a start that cannot estimate the model yet
+
+    def log_det(chosen: list[int]) -> float:
+        x = np.vstack([fixed, pool[chosen]]) if chosen else fixed
+        return float(np.linalg.slogdet(x.T @ x + ridge)[1])
+
+    chosen: list[int] = []
+    for _ in range(runs):
+        x = np.vstack([fixed, pool[chosen]]) if chosen else fixed
+        inverse = np.linalg.inv(x.T @ x + ridge)
+        chosen.append(int(np.argmax(np.einsum("ij,jk,ik->i", pool, inverse, pool))))
+    best = log_det(chosen)
+    improved = True
+    while improved:
+        improved = False
+        for i in range(len(chosen)):
+            for j in range(len(pool)):
+                trial = [*chosen[:i], j, *chosen[i + 1:]]
+                value = log_det(trial)
+                if value > best + 1e-10:
+                    chosen, best, improved = trial, value, True
+    return np.asarray(candidates, float)[chosen]
+
+
 def alias_matrix(coded, factors: Sequence[str]) -> pd.DataFrame:
     """The alias matrix A = (X₁ᵀX₁)⁻¹X₁ᵀX₂ of the first-order model X₁ (intercept and
     main effects) on the two-factor interactions X₂: how much of each interaction each

@@ -17,7 +17,8 @@ from storage.database import Database
 
 DESIGN_ANALYSIS = {"plackett-burman": "plackett-burman", "box-behnken": "box-behnken",
                    "steepest-ascent": "steepest-ascent", "user": "auto",
-                   "central-composite": "central-composite"}
+                   "central-composite": "central-composite",
+                   "d-optimal": "central-composite"}  # a second-order surface
 PILOT_NOTE = ("a pilot measures the scatter between packings at one point, with no surface "
               "to fit: see GET /api/v1/studies/{id}/scatter")
 

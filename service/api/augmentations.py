@@ -8,7 +8,13 @@ from __future__ import annotations
 import numpy as np
 from fastapi import HTTPException
 
-from doe.augment import axial_points, fold_over, rotatable_alpha
+from doe.augment import (
+    axial_points,
+    d_optimal_additions,
+    fold_over,
+    grid_candidates,
+    rotatable_alpha,
+)
 from doe.errors import DataError, DoeError, Problem
 from service.api.problems import found
 from service.api.schemas import AugmentationIn
@@ -18,7 +24,9 @@ from storage.database import Database
 from storage.studies import DesignSpec, RunSpec
 
 TWO_LEVEL_KINDS = ("plackett-burman", "user")
-KIND_AFTER = {"fold-over": None, "axial": "central-composite", "packings": None}
+KIND_AFTER = {"fold-over": None, "axial": "central-composite", "packings": None,
+              "d-optimal": "d-optimal"}
+MAX_GRID_FACTORS = 5  # a 3^k candidate grid of at most 243 points
 
 
 def augment_design(database: Database, design_id: int, body: AugmentationIn) -> dict:
@@ -41,6 +49,15 @@ def augment_design(database: Database, design_id: int, body: AugmentationIn) -> 
         new_seeds = [s for s in packing_seeds(body.seed, body.packings + len(seeds))
                      if s not in seeds][:body.packings]
         runs = make_runs(chosen, unique, held, body.seed, True, new_seeds)
+    elif body.kind == "d-optimal":
+        if len(chosen) > MAX_GRID_FACTORS:
+            raise DataError([Problem(None, "kind", f"a D-optimal augmentation searches the "
+                                                  f"3^k grid of at most {MAX_GRID_FACTORS} "
+                                                  f"factors; this design has {len(chosen)}")])
+        new = d_optimal_additions(points, grid_candidates(len(chosen)), design["factors"],
+                                  body.model, body.runs)
+        runs = make_runs(chosen, new, held, body.seed, True,
+                         point_seeds=[seeds[i % len(seeds)] for i in range(len(new))])
     else:
         if design["kind"] not in TWO_LEVEL_KINDS:
             raise DataError([Problem(None, "kind", f"a {body.kind} augments a two-level "

@@ -129,10 +129,13 @@ class AugmentationIn(Strict):
     """A design's augmentation into a new design, its done runs held fixed: ``packings``
     more for every point; a two-level design's ``fold-over`` (every sign reversed); or
     ``axial`` points at ±``alpha`` (default the rotatable (runs)^(1/4)) with
-    ``center_points``, a central composite design. New runs use the design's packings."""
+    ``center_points``, a central composite design; or ``runs`` points of the 3^k grid
+    added ``d-optimal``ly for ``model``. New runs use the design's packings."""
 
-    kind: Literal["packings", "fold-over", "axial"]
+    kind: Literal["packings", "fold-over", "axial", "d-optimal"]
     packings: int = Field(default=1, ge=1, le=20)
+    runs: int = Field(default=4, ge=1, le=50)  # added D-optimally from the 3^k grid
+    model: Literal["linear", "2fi", "quadratic"] = "quadratic"
     alpha: Number | None = Field(default=None, gt=0, le=3)
     center_points: int = Field(default=2, ge=0, le=20)
     seed: Seed = 0

@@ -5,7 +5,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from doe.augment import alias_matrix, axial_points, fold_over, rotatable_alpha
+from doe.augment import (
+    alias_matrix,
+    axial_points,
+    d_optimal_additions,
+    fold_over,
+    grid_candidates,
+    rotatable_alpha,
+)
 from doe.designs import full_factorial, plackett_burman
 from doe.errors import DoeError
 from doe.evaluation import design_matrix
@@ -50,3 +57,24 @@ def test_axial_points_at_the_rotatable_distance_give_a_rotatable_design():
                       ["A", "B"], "quadratic").to_numpy()
     variance = np.einsum("ij,jk,ik->i", f, np.linalg.inv(x.T @ x), f)
     assert variance[0] != pytest.approx(variance[1], rel=1e-3)
+
+
+def test_d_optimal_additions_match_an_exhaustive_search():
+    """Three runs added to a 2² factorial for the full quadratic in two factors, from the
+    3² grid: the exchange reaches the largest det(XᵀX) that every one of the 165
+    combinations (with repeats) gives."""
+    from itertools import combinations_with_replacement
+
+    factorial = full_factorial(["A", "B"]).coded[["A", "B"]].to_numpy()
+    grid = grid_candidates(2)
+
+    def det(points):
+        x = design_matrix(pd.DataFrame(points, columns=["A", "B"]), ["A", "B"],
+                          "quadratic").to_numpy()
+        return np.linalg.det(x.T @ x)
+
+    best = max(det(np.vstack([factorial, grid[list(c)]]))
+               for c in combinations_with_replacement(range(9), 3))
+    added = d_optimal_additions(factorial, grid, ["A", "B"], "quadratic", 3)
+    assert len(added) == 3
+    assert det(np.vstack([factorial, added])) == pytest.approx(best, rel=1e-9)

@@ -107,3 +107,19 @@ def test_the_design_page_augments_it_and_names_a_bad_choice(api, screened):
                    data={"augmentation": "axial", "center_points": "-1"})
     assert bad.status_code == 422
     assert 'id="center_points-error">' in bad.text
+
+
+def test_d_optimal_runs_added_to_a_screening_fit_its_quadratic(api, screened):
+    """Ten runs from the 3⁴ grid added to the 8-run screening, so that a full quadratic in
+    its 4 factors (15 coefficients) can be fitted: the analysis of the whole recovers the
+    plane's terms (the exchange's optimality is checked in tests/doe/test_augment.py)."""
+    design, done = screened
+    grown = augment(api, design["id"], kind="d-optimal", runs=10, model="quadratic")
+    runs = post_results(api, grown["id"], plane)
+    assert grown["kind"] == "d-optimal" and len(runs) == len(done) + 10
+    analysis = api.post(f"{API}/designs/{grown['id']}/analysis",
+                        params={"response": "Fb_N", "model": "quadratic"})
+    assert analysis.status_code == 200, analysis.text
+    estimate = {c["term"]: c["estimate"] for c in analysis.json()["coefficients"]["coded"]}
+    assert estimate["A"] == pytest.approx(40.0) and estimate["A:B"] == pytest.approx(10.0)
+    assert estimate["A^2"] == pytest.approx(0.0, abs=1e-9)
