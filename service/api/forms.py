@@ -179,7 +179,7 @@ def design_request(form) -> tuple[dict, dict[str, str]]:
 
 
 EVALUATION_FIELDS = ("sigma_percent", "effect_percent")
-AUGMENT_FIELDS = ("augmentation", "packings", "center_points")
+AUGMENT_FIELDS = ("augmentation", "packings", "center_points", "runs")  # the body's names
 
 
 def evaluation_request(form, study: dict) -> tuple[dict, dict[str, str]]:

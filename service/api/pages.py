@@ -402,21 +402,26 @@ def pages_router(database: Database, queue: RunQueue, token: str | None) -> APIR
 
     @router.post("/designs/{design_id}/augment")
     def augment_form(request: Request, design_id: int, augmentation: str = Form(...),
-                     packings: str = Form("1"), center_points: str = Form("2")):
+                     packings: str = Form("1"), center_points: str = Form("2"),
+                     added_runs: str = Form("4")):
         """Augment the design (the API's augmentation), then show the new design."""
         require_login(request)
         same_origin(request)
         form = {"augmentation": augmentation, "packings": packings,
-                "center_points": center_points}
+                "center_points": center_points, "added_runs": added_runs}
         numbers: dict[str, str] = {}
+        fields = {"packings": "packings", "center_points": "center_points",
+                  "added_runs": "runs"}  # the form's field: the body's
         body = {"kind": augmentation} | {
-            name: value for name in ("packings", "center_points")
+            key: value for name, key in fields.items()
             if (value := integer_field(form[name], name, numbers)) is not None}
         done, errors = made(AugmentationIn, body, numbers, AUGMENT_FIELDS,
                             lambda valid: augment_design(database, design_id, valid),
                             lambda err: {"augmentation": "; ".join(
                                 p.message for p in err.problems)})
-        return done or design_page_refusing(request, design_id, errors, form)
+        by_field = {name: errors[key] for name, key in fields.items() if key in errors}
+        return done or design_page_refusing(
+            request, design_id, {**errors, **by_field}, form)
 
     @router.get("/analyses/{analysis_id}")
     def analysis_page(request: Request, analysis_id: int):

@@ -107,6 +107,14 @@ def test_the_design_page_augments_it_and_names_a_bad_choice(api, screened):
                    data={"augmentation": "axial", "center_points": "-1"})
     assert bad.status_code == 422
     assert 'id="center_points-error">' in bad.text
+    grown = api.post(f"/designs/{design['id']}/augment",
+                     data={"augmentation": "d-optimal", "added_runs": "6"}, follow_redirects=False)
+    assert grown.status_code == 303
+    added = api.get(f"{API}{grown.headers['location']}/runs").json()["items"]
+    assert len(added) == len(done) + 6
+    none = api.post(f"/designs/{design['id']}/augment",
+                    data={"augmentation": "d-optimal", "added_runs": "0"})
+    assert none.status_code == 422 and 'id="added_runs-error">' in none.text
 
 
 def test_d_optimal_runs_added_to_a_screening_fit_its_quadratic(api, screened):
