@@ -42,39 +42,26 @@ def augment_design(database: Database, design_id: int, body: AugmentationIn) -> 
     factors = {f["name"]: study_factor(f) for f in study["factors"]}
     chosen = [factors[n] for n in design["factors"]]
     held = (design["parameters"] or {}).get("held") or {}
-    points = np.array([[r["coded"][n] for n in design["factors"]] for r in done])
+    every = np.array([[r["coded"][n] for n in design["factors"]] for r in done])
+    points = np.unique(np.round(every, 12), axis=0)  # a point on several packings: once
     seeds = sorted({r["seed"] for r in done})
     if body.kind == "packings":
-        unique = np.unique(np.round(points, 12), axis=0)
         new_seeds = [s for s in packing_seeds(body.seed, body.packings + len(seeds))
                      if s not in seeds][:body.packings]
-        runs = make_runs(chosen, unique, held, body.seed, True, new_seeds)
-    elif body.kind == "d-optimal":
-        if len(chosen) > MAX_GRID_FACTORS:
-            raise DataError([Problem(None, "kind", f"a D-optimal augmentation searches the "
-                                                  f"3^k grid of at most {MAX_GRID_FACTORS} "
-                                                  f"factors; this design has {len(chosen)}")])
-        new = d_optimal_additions(points, grid_candidates(len(chosen)), design["factors"],
-                                  body.model, body.runs)
+        runs = make_runs(chosen, points, held, body.seed, True, new_seeds)
+    else:  # each new point on one of the design's packings in turn
+        new = _new_points(body, design, points, every)
         runs = make_runs(chosen, new, held, body.seed, True,
                          point_seeds=[seeds[i % len(seeds)] for i in range(len(new))])
-    else:
-        if design["kind"] not in TWO_LEVEL_KINDS:
-            raise DataError([Problem(None, "kind", f"a {body.kind} augments a two-level "
-                                                  f"design, not a {design['kind']}")])
-        try:
-            new = (fold_over(points) if body.kind == "fold-over" else axial_points(
-                len(chosen), body.alpha or rotatable_alpha(len(points)), body.center_points))
-        except DoeError as err:
-            raise DataError([Problem(None, "kind", str(err).removeprefix("kind: "))]) from err
-        point_seeds = [seeds[i % len(seeds)] for i in range(len(new))]
-        runs = make_runs(chosen, new, held, body.seed, True, point_seeds=point_seeds)
     copied = [RunSpec(0, 0, r["coded"], r["actual"], r["seed"],
                       {"responses": r["responses"], "curve": r["curve"],
                        "engine_version": r["engine_version"], "run_id": r["id"]})
               for r in done]
+    # the done runs first, the new ones after them in their randomised order
     ordered = [RunSpec(i + 1, i + 1, r.coded, r.actual, r.seed, r.copied)
-               for i, r in enumerate([*copied, *runs])]
+               for i, r in enumerate(copied)] + [
+        RunSpec(len(copied) + r.std_order, len(copied) + r.run_order, r.coded, r.actual,
+                r.seed) for r in runs]
     kind = KIND_AFTER[body.kind] or design["kind"]
     parameters = {**(design["parameters"] or {}), "augmented_from": design_id,
                   "augmentation": body.model_dump()}
@@ -83,3 +70,26 @@ def augment_design(database: Database, design_id: int, body: AugmentationIn) -> 
                       design["external"])
     return studies.get_design(database, studies.create_design(database, design["study_id"],
                                                               spec))
+
+
+def _new_points(body: AugmentationIn, design: dict, points: np.ndarray, every: np.ndarray
+                ) -> np.ndarray:
+    """The coded points a fold-over or axial points add to the design's distinct
+    ``points``, or a D-optimal search to ``every`` run done (replicates carry
+    information); DataError naming ``kind`` where they do not apply."""
+    k = points.shape[1]
+    if body.kind == "d-optimal":
+        if k > MAX_GRID_FACTORS:
+            raise DataError([Problem(None, "kind", f"a D-optimal augmentation searches the "
+                                                  f"3^k grid of at most {MAX_GRID_FACTORS} "
+                                                  f"factors; this design has {k}")])
+        return d_optimal_additions(every, grid_candidates(k), design["factors"],
+                                   body.model, body.runs)
+    if design["kind"] not in TWO_LEVEL_KINDS:
+        raise DataError([Problem(None, "kind", f"a {body.kind} augments a two-level "
+                                              f"design, not a {design['kind']}")])
+    try:
+        return (fold_over(points) if body.kind == "fold-over" else axial_points(
+            k, body.alpha or rotatable_alpha(len(points)), body.center_points))
+    except DoeError as err:
+        raise DataError([Problem(None, "kind", str(err).removeprefix("kind: "))]) from err

@@ -29,8 +29,9 @@ def evaluate_new_design(database: Database, study_id: int, body: DesignEvaluatio
     spec = build_design(body.design, study)
     coded = pd.DataFrame(spec.coded_matrix, columns=list(spec.factor_names))
     model = body.model or DEFAULT_MODEL[body.design.kind]
-    mean = body.mean if body.mean is not None else (study.get("measured") or {}).get(
-        body.response) if body.response else None
+    mean = body.mean
+    if mean is None and body.response:
+        mean = (study.get("measured") or {}).get(body.response)
     sigma, source = _sigma(body, mean, database, study)
     effect = body.effect if body.effect is not None else (
         body.effect_percent / 100 * mean if body.effect_percent is not None and mean

@@ -41,7 +41,7 @@ def _title(analysis: dict) -> str:
     return f"Analysis {analysis['id']}: {analysis['response']}, {model} model"
 
 
-EVALUATED_KINDS = ("plackett-burman", "box-behnken", "central-composite", "d-optimal")
+EVALUATED_KINDS = set(DEFAULT_MODEL) - {"user"}  # a user's points may fit no model
 
 
 def stored_evaluation(design: dict, runs: list[dict]) -> dict | None:

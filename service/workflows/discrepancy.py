@@ -379,7 +379,7 @@ def _residuals(settings: dict, evaluation: dict, error_from: dict | None = None
     ``error_from``'s (the calibrated model's, so that the residuals before and after a
     candidate is added are weighed with one error model)."""
     points = _points_measured(settings)
-    spread = packing_scatter(settings, error_from or evaluation)
+    spread = evaluation_packing_cv(settings, error_from or evaluation)
     tests = _test_of(settings)
     predicted = {}
     for c, f in points:
@@ -389,7 +389,7 @@ def _residuals(settings: dict, evaluation: dict, error_from: dict | None = None
     return residual_table(_replicates(settings), predicted, settings["alpha"])
 
 
-def packing_scatter(settings: dict, evaluation: dict) -> dict[tuple[str, str], tuple]:
+def evaluation_packing_cv(settings: dict, evaluation: dict) -> dict[tuple[str, str], tuple]:
     """The model's between-packing CV of each measured (test, feature) at ``evaluation``,
     with its degrees of freedom (:func:`doe.discrepancy.pooled_packing_cv`)."""
     stored = {(c, f): evaluation["predictions"][c][f] for c, f in _points_measured(settings)}
@@ -486,7 +486,7 @@ def detection(table: pd.DataFrame, settings: dict, evaluation: dict) -> dict:
                       "specimens_now": int(worst["n"]), "packings_now": int(packings)})
     lowest, highest = min(limits, key=lambda r: r["percent"]), max(
         limits, key=lambda r: r["percent"])
-    scatter_df = min(df for _, df in packing_scatter(settings, evaluation).values())
+    scatter_df = min(df for _, df in evaluation_packing_cv(settings, evaluation).values())
     return {"limits": limits, "lowest": lowest, "highest": highest, "helps": helps,
             "packing_df": scatter_df}
 
