@@ -226,6 +226,17 @@ def _median_result(problem: str, runs: list[dict]) -> dict:
     return result
 
 
+def run_peer(name: str, problem: str, threads: int = 1,
+             timeout_s: float = DEFAULT_TIMEOUT_S) -> dict | None:
+    """One run of peer ``name`` on ``problem`` (None where it is not installed or has no
+    input for it); raises :class:`PeerRunError` when the run fails."""
+    peer = next(peer for peer in PEERS if peer.name == name)
+    binary = peer.binary()
+    if binary is None or problem not in peer.inputs:
+        return None
+    return _run_once(peer, binary, problem, threads, timeout_s)
+
+
 def run_peers(problems: tuple[str, ...] | list[str] = ("granular", "bonded_beam"),
               threads: int = 1, *, repeats: int = 1,
               timeout_s: float = DEFAULT_TIMEOUT_S, settle_s: float = 0.0) -> dict:

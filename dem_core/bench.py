@@ -12,8 +12,9 @@ Problems (the peer inputs under ``benchmarks/peer_inputs/`` build the same scene
   each, not a median: a run takes minutes).
 
 Each rate is the median of three timed repeats, measured in one process on 1 and 2
-threads; ``warm_start_s`` is a fresh process importing dem_core and stepping a scene with
-the JIT cache warm.  ``python -m benchmarks.dem`` adds the installed peers' figures.
+threads (the peer problems' on fresh scenes, over their own warm-up and timed steps);
+``warm_start_s`` is a fresh process importing dem_core and stepping a scene with the JIT
+cache warm.  ``python -m benchmarks.dem`` adds the installed peers' figures.
 """
 
 from __future__ import annotations
@@ -32,6 +33,9 @@ from dem_core.scene import BondParameters, ContactLaw, Material, Scene
 from dem_core.simulate import build_scene, run_simulation, spec_for
 
 REPEATS = 3
+# The peer problems' warm-up and timed steps (benchmarks/peer_inputs/problems.json), so that
+# dem_core is timed over the same stretch of the same run as the peers are.
+PEER_STEPS = {"granular": (1000, 5000), "bonded_beam": (200, 2000)}
 
 
 def lattice(counts, spacing, first):
@@ -108,6 +112,24 @@ def describe_run(label: str, run: dict) -> str:
             f"{'met' if run['quasi_static'] else 'NOT met'} in {run['attempts']} attempt(s)")
 
 
+def peer_rate(problem: str, threads: int) -> float:
+    """The peers' figure of ``problem`` (particle-steps/s or intact bond-updates/s) for
+    dem_core on ``threads`` threads: the median over REPEATS fresh scenes of the timed
+    steps after the warm-up, as the peers are timed."""
+    numba.set_num_threads(threads)
+    warmup, timed = PEER_STEPS[problem]
+    rates = []
+    for _ in range(REPEATS):
+        scene = granular_scene() if problem == "granular" else beam_scene()
+        scene.run(warmup)
+        start = time.perf_counter()
+        scene.run(timed)
+        elapsed = time.perf_counter() - start
+        items = scene.n_particles if problem == "granular" else int(scene.bond_intact.sum())
+        rates.append(items * timed / elapsed)
+    return statistics.median(rates)
+
+
 def _rate(scene: Scene, steps: int, items: int, threads: int) -> float:
     numba.set_num_threads(threads)
     scene.run(max(1, steps // 10))
@@ -142,16 +164,11 @@ def run_bench() -> dict:
         "bond_updates_per_s_2t": _rate(bending, 200, bending.n_bonds, min(2, threads)),
     }
     result["memory_bytes_per_particle"] = bending.memory_bytes() / bending.n_particles
-    beam = beam_scene()
-    result["beam"] = {"bonds": beam.n_bonds,
-                      "bond_updates_per_s_1t": _rate(beam, 400, beam.n_bonds, 1)}
-    granular = granular_scene()
-    result["granular"] = {"particles": granular.n_particles,
-                          "particle_steps_per_s_1t": _rate(granular, 400,
-                                                           granular.n_particles, 1),
-                          "particle_steps_per_s_2t": _rate(granular, 400,
-                                                           granular.n_particles,
-                                                           min(2, threads))}
+    result["beam"] = {"bonds": beam_scene().n_bonds,
+                      "bond_updates_per_s_1t": peer_rate("bonded_beam", 1)}
+    result["granular"] = {"particles": granular_scene().n_particles,
+                          "particle_steps_per_s_1t": peer_rate("granular", 1),
+                          "particle_steps_per_s_2t": peer_rate("granular", min(2, threads))}
     numba.set_num_threads(threads)
     result["warm_start_s"] = warm_start_s()
     result["paper_run"] = {f"{n}t": paper_run(n) for n in sorted({1, min(2, threads)})}

@@ -25,9 +25,24 @@ import numpy as np
 
 from dem_core.errors import InvalidSpecError, SimulationBlowUp, UnstableTimeStepError
 from dem_core.kernels import bond as bond_kernel
-from dem_core.kernels.neighbors import build_pairs, carry_history, slab_schedule
+from dem_core.kernels.contact import (
+    ESTAR,
+    FRICTION,
+    GSTAR,
+    LAW_COLUMNS,
+    NORMAL_DAMPING,
+    ROLLING,
+    SHEAR_DAMPING,
+)
+from dem_core.kernels.neighbors import (
+    build_pairs,
+    build_wall_pairs,
+    carry_history,
+    slab_schedule,
+)
 from dem_core.kernels.serial import for_threads
 from dem_core.kernels.stepper import (
+    BLOCKS,
     BOND_MOMENTS,
     GRAVITY_X,
     LOCAL_DAMPING,
@@ -128,6 +143,17 @@ def _gstar(a: Material, b: Material | None) -> float:
         shear = m.youngs_modulus_pa / (2 * (1 + m.poisson_ratio))
         return (2 - m.poisson_ratio) / shear
     return 1.0 / (term(a) + (term(b) if b is not None else 0.0))
+
+
+def _law_row(a: Material, b: Material | None, law: ContactLaw) -> np.ndarray:
+    """The kernels' contact-law row (see :mod:`dem_core.kernels.contact`) of material ``a``
+    against ``b`` (a rigid wall's own material, or none)."""
+    estar, gstar, beta = _estar(a, b), _gstar(a, b), _beta_factor(law.restitution)
+    row = np.zeros(LAW_COLUMNS)
+    row[[ESTAR, GSTAR, FRICTION, ROLLING]] = estar, gstar, law.friction, law.rolling_friction
+    row[NORMAL_DAMPING] = beta * math.sqrt(2.0 * estar)
+    row[SHEAR_DAMPING] = beta * math.sqrt(8.0 * gstar)
+    return row
 
 
 # The Verlet skin of the pair list, in smallest sphere diameters. The list is rebuilt when a
@@ -433,32 +459,16 @@ class Scene:
 
     def _build_tables(self) -> None:
         k = len(self.materials)
-        w = len(self._walls)
-        self._estar = np.zeros((k, k))
-        self._gstar = np.zeros((k, k))
-        self._damping = np.zeros((k, k))
-        self._friction = np.zeros((k, k))
-        self._rolling = np.zeros((k, k))
+        self._law_table = np.zeros((k, k, LAW_COLUMNS))
         for a in range(k):
             for b in range(k):
-                law = self._law(a, b)
-                self._estar[a, b] = _estar(self.materials[a], self.materials[b])
-                self._gstar[a, b] = _gstar(self.materials[a], self.materials[b])
-                self._damping[a, b] = _beta_factor(law.restitution)
-                self._friction[a, b] = law.friction
-                self._rolling[a, b] = law.rolling_friction
-        self._w_estar = np.zeros((k, max(w, 1)))
-        self._w_gstar = np.zeros((k, max(w, 1)))
-        self._w_damping = np.zeros((k, max(w, 1)))
-        self._w_friction = np.zeros((k, max(w, 1)))
-        self._w_rolling = np.zeros((k, max(w, 1)))
+                self._law_table[a, b] = _law_row(self.materials[a], self.materials[b],
+                                                 self._law(a, b))
+        self._wall_law_table = np.zeros((k, max(len(self._walls), 1), LAW_COLUMNS))
         for a in range(k):
             for index, wall in enumerate(self._walls):
-                self._w_estar[a, index] = _estar(self.materials[a], wall.material)
-                self._w_gstar[a, index] = _gstar(self.materials[a], wall.material)
-                self._w_damping[a, index] = _beta_factor(wall.law.restitution)
-                self._w_friction[a, index] = wall.law.friction
-                self._w_rolling[a, index] = wall.law.rolling_friction
+                self._wall_law_table[a, index] = _law_row(self.materials[a], wall.material,
+                                                          wall.law)
         self.wall_kind = np.array([wl.kind for wl in self._walls], np.int64)
         self.wall_point_m = np.array([wl.point for wl in self._walls], float).reshape(-1, 3)
         self.wall_direction = np.array([wl.direction for wl in self._walls], float).reshape(-1, 3)
@@ -580,7 +590,11 @@ class Scene:
         self._pair_i = np.ascontiguousarray(first[order])
         self._pair_j = np.ascontiguousarray(second[order])
         self._pair_xi = np.ascontiguousarray(history[order])
+        self._wall_p, self._wall_w, self._wall_start = build_wall_pairs(
+            self.positions_m, self.radius_m, self.wall_kind, self.wall_point_m,
+            self.wall_direction, self.wall_radius_m, self.skin_m, BLOCKS)
         self._reference[:] = self.positions_m
+        self._wall_reference = self.wall_point_m.copy()
         self.pair_list_builds += 1
 
     def _particles(self):
@@ -591,7 +605,7 @@ class Scene:
 
     def _pairs(self):
         return (self._pair_i, self._pair_j, self._pair_xi, self._pair_tasks, self._pair_phases,
-                self._estar, self._gstar, self._damping, self._friction, self._rolling)
+                self._law_table)
 
     def _bond_tuple(self):
         return (self.bond_i, self.bond_j, self.bond_kind, self.bond_intact,
@@ -603,8 +617,8 @@ class Scene:
 
     def _wall_tuple(self):
         return (self.wall_kind, self.wall_point_m, self.wall_direction, self.wall_radius_m,
-                self.wall_velocity_m_s, self._w_estar, self._w_gstar, self._w_damping,
-                self._w_friction, self._w_rolling, self._wall_xi)
+                self.wall_velocity_m_s, self._wall_law_table, self._wall_xi, self._wall_p,
+                self._wall_w, self._wall_start, self._wall_reference)
 
     # ----------------------------------------------------------------- running
     def run(self, n_steps: int) -> None:
@@ -710,7 +724,7 @@ class Scene:
         """Elastic energy of the overlapping particle pairs, Σ 8/15 E* √R* δ^{5/2}."""
         i, j, overlap = self._overlaps()
         rstar = self.radius_m[i] * self.radius_m[j] / (self.radius_m[i] + self.radius_m[j])
-        estar = self._estar[self.material[i], self.material[j]]
+        estar = self._law_table[self.material[i], self.material[j], ESTAR]
         return float(np.sum(8.0 / 15.0 * estar * np.sqrt(rstar) * overlap**2.5))
 
     def bond_normal_force_n(self) -> np.ndarray:

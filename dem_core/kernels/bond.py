@@ -24,7 +24,16 @@ import math
 
 from numba import njit
 
-from dem_core.kernels.vector import ERRORS, FAST, cross, rotate_about, rotate_between
+from dem_core.kernels.vector import (
+    ERRORS,
+    FAST,
+    LANES,
+    ROW,
+    WORK_ROWS,
+    cross,
+    rotate_about,
+    rotate_between,
+)
 
 # Columns of the bond parameter table, one row per bond kind (pair of materials).
 NORMAL_STIFFNESS = 0
@@ -38,13 +47,8 @@ TABLE_COLUMNS = 6
 TENSILE = 1
 SHEAR = 2
 
-# Rows of the work array, flattened with a constant row length ROW (LANES columns, one
-# per intact bond of a block, padded off a power of two so that the rows do not share
-# cache sets), so that LLVM sees that the rows never overlap. The gather fills the
-# inputs; the arithmetic loop overwrites some of them with its outputs. LANES × 32 rows
-# of doubles stay within the L1 cache.
-LANES = 64
-ROW = LANES + 8
+# Rows of the work array (see vector.WORK_ROWS), one column per intact bond of a block. The
+# gather fills the inputs; the arithmetic loop overwrites some of them with its outputs.
 (DX, DY, DZ,            # x_j − x_i; out: bond force on i
  OX, OY, OZ,            # stored axis; out: new axis
  VX, VY, VZ,            # v_i − v_j
@@ -56,8 +60,7 @@ ROW = LANES + 8
  RI, RJ, D0, RB,        # radii, bond length at formation, bond radius
  SN, SS,                # normal and shear stiffness per unit area
  CN, CT,                # dashpot coefficients 2ζ√(m* k) (0 when off)
- SIGMA, TAU) = range(0, 32 * ROW, ROW)  # out: the stresses of Eq. 4
-WORK_SIZE = 32 * ROW
+ SIGMA, TAU) = range(0, WORK_ROWS * ROW, ROW)  # out: the stresses of Eq. 4
 
 
 @njit(cache=True, nogil=True, fastmath=FAST, error_model=ERRORS)
@@ -69,7 +72,7 @@ def bond_range(first, last, step, bond_i, bond_j, bond_kind, intact, broken_step
     In blocks of LANES bonds, three loops: gather the intact bonds' state into the
     columns of ``work`` (``index`` keeps their numbers), advance all of them in a
     branch-free loop that LLVM vectorises, then break, store and scatter in bond order
-    (so the sums do not depend on the blocking). ``work`` holds WORK_SIZE values,
+    (so the sums do not depend on the blocking). ``work`` holds vector.WORK_SIZE values,
     ``index`` LANES.
     """
     moments = 1.0 if moments_on else 0.0

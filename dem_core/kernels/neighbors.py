@@ -1,5 +1,5 @@
-"""Neighbour search (cell lists with a Verlet skin), history transfer and the slab schedule
-of the pair and bond lists.
+"""Neighbour search (cell lists with a Verlet skin; the walls within the skin of each
+particle), history transfer and the slab schedule of the pair and bond lists.
 
 Pairs are every (i, j), i < j, closer than R_i + R_j + skin; a rebuilt list finds each
 surviving pair's tangential history by binary search on the key i·n + j. The pair and bond
@@ -11,6 +11,7 @@ run in parallel without atomics, in an order that does not depend on the thread 
 import numpy as np
 from numba import njit, prange
 
+from dem_core.kernels.contact import wall_geometry
 from dem_core.kernels.serial import serial_twin
 
 
@@ -117,6 +118,26 @@ def carry_history(old_first, old_second, old_history, first, second, n):
         if at < sorted_keys.size and sorted_keys[at] == key:
             history[k, :] = old_history[order[at], :]
     return history
+
+
+@njit(cache=True, nogil=True)
+def build_wall_pairs(pos, radius, kind, point, direction, wall_radius, skin, blocks):
+    """Every (particle, wall) closer than ``skin``, surface to surface, by particle then wall;
+    and where each of ``blocks`` equal blocks of particles begins in that list (so that a
+    block of particles finds its candidates, and two blocks share none)."""
+    n = pos.shape[0]
+    n_walls = point.shape[0]
+    near = np.zeros(n * n_walls, np.bool_)
+    for p in range(n):
+        for w in range(n_walls):
+            gap = wall_geometry(p, w, pos, radius, kind, point, direction, wall_radius)[0]
+            near[p * n_walls + w] = gap < skin
+    rows = np.flatnonzero(near)
+    particle = (rows // max(n_walls, 1)).astype(np.int32)
+    wall = (rows % max(n_walls, 1)).astype(np.int32)
+    size = (n + blocks - 1) // blocks
+    start = np.searchsorted(particle, np.arange(blocks + 1) * size).astype(np.int64)
+    return particle, wall, start
 
 
 MAX_SLABS = 64

@@ -19,9 +19,10 @@ import numba
 import numpy as np
 from numba import get_thread_id, njit, prange
 
-from dem_core.kernels.bond import LANES, WORK_SIZE, bond_range
+from dem_core.kernels.bond import bond_range
 from dem_core.kernels.contact import pair_range, wall_range
 from dem_core.kernels.serial import serial_twin
+from dem_core.kernels.vector import LANES, WORK_SIZE
 
 BLOCKS = 64
 APART = 64  # padding after each thread's work row: two threads never write one cache line
@@ -54,12 +55,11 @@ def compute_forces(step, dt, particles, pairs, bonds, walls, options, wall_step,
     """
     (pos, vel, omega, force, torque, radius, mass, inv_mass, _, material, group, _,
      external) = particles
-    (pair_i, pair_j, pair_xi, pair_tasks, pair_phases, estar, gstar, damping, friction,
-     rolling) = pairs
+    pair_i, pair_j, pair_xi, pair_tasks, pair_phases, law = pairs
     (bond_i, bond_j, bond_kind, intact, broken_step, broken_mode, d0, rb, strength, normal,
      ft, mb, mn, table, bond_tasks, bond_phases) = bonds
-    (kind, point, direction, wall_radius, wall_vel, w_estar, w_gstar, w_damping, w_friction,
-     w_rolling, wall_xi) = walls
+    (kind, point, direction, wall_radius, wall_vel, wall_law, wall_xi, wall_p, wall_w,
+     wall_start, _) = walls
     n = pos.shape[0]
     size = (n + BLOCKS - 1) // BLOCKS
     wall_blocks, group_blocks, _, _, work, index = scratch
@@ -74,8 +74,8 @@ def compute_forces(step, dt, particles, pairs, bonds, walls, options, wall_step,
             continue
         for t in prange(pair_phases[phase], pair_phases[phase + 1]):
             pair_range(pair_tasks[t], pair_tasks[t + 1], pair_i, pair_j, pos, vel, omega,
-                       radius, mass, material, estar, gstar, damping, friction, rolling,
-                       pair_xi, force, torque, dt)
+                       radius, mass, material, law, pair_xi, force, torque, dt,
+                       work[get_thread_id()], index[get_thread_id()])
     moments_on = options[BOND_MOMENTS] != 0.0
     for phase in range(bond_phases.size - 1):
         if bond_tasks[bond_phases[phase]] == bond_tasks[bond_phases[phase + 1]]:
@@ -91,9 +91,9 @@ def compute_forces(step, dt, particles, pairs, bonds, walls, options, wall_step,
         last = min(n, (blk + 1) * size)
         wall_blocks[blk] = 0.0
         group_blocks[blk] = 0.0
-        wall_range(first, last, kind, point, direction, wall_radius, wall_vel, pos, vel,
-                   omega, radius, mass, material, w_estar, w_gstar, w_damping, w_friction,
-                   w_rolling, wall_xi, force, torque, dt, wall_blocks[blk])
+        wall_range(wall_start[blk], wall_start[blk + 1], wall_p, wall_w, kind, point,
+                   direction, wall_radius, wall_vel, pos, vel, omega, radius, mass, material,
+                   wall_law, wall_xi, force, torque, dt, wall_blocks[blk])
         for p in range(first, last):
             g = group[p]
             if g >= 0:
@@ -176,13 +176,15 @@ def advance(n_steps, first_step, dt, particles, pairs, bonds, walls, group_vel, 
             options, wall_step, group_step, wall_sum, group_sum, totals, scratch):
     """Run up to ``n_steps`` steps; returns (steps done, status, offending particle).
 
-    Stops early with status REBUILD when a particle has moved 0.45 skin since the pair list
-    was built, or NON_FINITE (naming the particle) when a velocity stops being finite.
+    Stops early with status REBUILD when a particle or a wall has moved 0.45 skin since the
+    pair and wall lists were built, or NON_FINITE (naming the particle) when a velocity
+    stops being finite.
     ``wall_step``/``group_step`` hold the last step's forces on walls and grips,
     ``wall_sum``/``group_sum`` accumulate them, ``totals`` the work done by walls and grips
     on the scene and the number of steps summed.
     """
     point = walls[1]
+    wall_reference = walls[10]
     wall_vel = walls[4]
     n_walls = point.shape[0]
     n_groups = group_vel.shape[0]
@@ -196,6 +198,11 @@ def advance(n_steps, first_step, dt, particles, pairs, bonds, walls, group_vel, 
         compute_forces(step, dt, particles, pairs, bonds, walls, options, wall_step,
                        group_step, scratch)
         bad, rebuild = kick_check(dt, particles, skin, scratch)
+        for w in range(n_walls):
+            moved = 0.0
+            for a in range(3):
+                moved += (point[w, a] - wall_reference[w, a]) ** 2
+            rebuild = rebuild or math.sqrt(moved) > 0.45 * skin
         power = 0.0
         for w in range(n_walls):
             for a in range(3):

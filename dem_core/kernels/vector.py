@@ -11,6 +11,14 @@ FAST = {"contract", "arcp", "nsz"}
 # A division by zero gives inf (caught by those checks) instead of a branch per division
 # that raises: a loop without branches is one LLVM can vectorise.
 ERRORS = "numpy"
+# The blocked kernels (bonds, contacts) gather up to LANES items at a time into the columns
+# of a work array of WORK_ROWS rows; a row holds ROW values (padded off a power of two, so
+# that the rows do not share cache sets), so that LLVM sees that the rows never overlap.
+# LANES × WORK_ROWS doubles stay within the L1 cache.
+LANES = 64
+ROW = LANES + 8
+WORK_ROWS = 32
+WORK_SIZE = WORK_ROWS * ROW
 
 
 @njit(cache=True, nogil=True, inline="always", fastmath=FAST)

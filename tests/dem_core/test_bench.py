@@ -6,7 +6,7 @@ import json
 import numpy as np
 
 from benchmarks.peers import PROBLEMS_FILE
-from dem_core.bench import beam_scene, granular_scene
+from dem_core.bench import PEER_STEPS, beam_scene, granular_scene
 
 PROBLEMS = json.loads(PROBLEMS_FILE.read_text())
 
@@ -32,3 +32,9 @@ def test_granular_scene_is_the_peers_packing_and_stays_in_its_box():
     pos = scene.positions_m
     assert pos[:, :2].min() > 0 and pos[:, :2].max() < 0.020 and pos[:, 2].min() > 0
     assert scene.contacts() > scene.n_particles  # a dense, touching packing
+
+
+def test_dem_core_is_timed_over_the_peers_steps():
+    for problem, (warmup, timed) in PEER_STEPS.items():
+        assert (warmup, timed) == (PROBLEMS[problem]["warmup_steps"],
+                                   PROBLEMS[problem]["timed_steps"])

@@ -1,11 +1,14 @@
 """The slab schedule of pair and bond lists: every edge once, and the tasks of a phase
-never share a particle (so they may add forces in parallel without atomics)."""
+never share a particle (so they may add forces in parallel without atomics); the wall
+list: every particle within the skin of a wall, kept up while the walls move."""
 
 import numpy as np
 import pytest
 
 from dem_core.bench import lattice
-from dem_core.kernels.neighbors import build_pairs, slab_schedule
+from dem_core.kernels.contact import CYLINDER, PLANE
+from dem_core.kernels.neighbors import build_pairs, build_wall_pairs, slab_schedule
+from dem_core.scene import ContactLaw, Material, Scene
 
 
 def check_schedule(first, second, order, task_start, phase_start):
@@ -80,3 +83,39 @@ def test_a_sparse_cloud_gets_no_idle_tasks_and_two_threads_get_equal_shares():
         half = (sizes.size + 1) // 2
         shares = sizes[:half].sum(), sizes[half:].sum()
         assert min(shares) > 0.9 * max(shares), (phase, sizes.tolist())
+
+
+def test_the_wall_list_holds_exactly_the_particles_within_the_skin_of_each_wall():
+    rng = np.random.default_rng(5)
+    positions = rng.uniform(0.0, 10e-3, (400, 3))
+    radii = rng.uniform(0.2e-3, 0.5e-3, 400)
+    kind = np.array([PLANE, CYLINDER, PLANE])
+    point = np.array([[0.0, 0.0, 0.0], [5e-3, 0.0, 5e-3], [0.0, 0.0, 10e-3]])
+    direction = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
+    wall_radius = np.array([0.0, 2e-3, 0.0])
+    skin = 0.4e-3
+    particle, wall, start = build_wall_pairs(positions, radii, kind, point, direction,
+                                             wall_radius, skin, 8)
+    gaps = np.column_stack([
+        positions[:, 2] - radii,
+        np.hypot(positions[:, 0] - 5e-3, positions[:, 2] - 5e-3) - 2e-3 - radii,
+        10e-3 - positions[:, 2] - radii])
+    expected = np.argwhere(gaps < skin)  # by particle, then wall
+    assert 0 < len(expected) < gaps.size
+    assert np.array_equal(np.column_stack([particle, wall]), expected)
+    size = 50  # 400 particles in 8 blocks
+    assert np.array_equal(start, np.searchsorted(particle, np.arange(9) * size))
+
+
+def test_a_wall_moving_onto_a_particle_beyond_the_skin_still_pushes_it():
+    """The wall list is rebuilt once a wall has moved 0.45 skin: a plane that starts 20
+    skins away from a resting sphere reaches it and pushes it along."""
+    scene = Scene(skin_m=1e-5)
+    m = scene.add_material(Material("grain", 1e7, 0.3, 2500))
+    scene.add_particles(np.array([[0.0, 0.0, 0.0]]), 0.5e-3, m)
+    scene.add_plane([-0.5e-3 - 2e-4, 0, 0], [1, 0, 0], velocity_m_s=(0.1, 0, 0),
+                    law=ContactLaw(0.5, 0.5))
+    scene.prepare(time_step_s=1e-6)
+    scene.run(4000)  # the plane travels 0.4 mm: past the 0.2 mm gap
+    assert scene.velocities_m_s[0, 0] > 0.05
+    assert scene.pair_list_builds > 10
