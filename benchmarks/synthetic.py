@@ -14,7 +14,7 @@ import numpy as np
 from service.studies.schemas import DiscrepancyIn
 from service.workflows import design_factory
 from service.workflows.discrepancy import (
-    FEATURES,
+    DEFAULT_FEATURES,
     Discrepancy,
     condition_overrides,
     discrepancy_settings,
@@ -51,7 +51,8 @@ def synthetic_measurements(runner: LocalRunner, study: dict, model_parameters: d
         failed = [fields["last_error"] for state, fields in outcomes if state != "succeeded"]
         if failed:
             raise RuntimeError(f"condition {condition['name']}: {failed[0]}")
-        present = [f for f in FEATURES if all(f in fields["responses"] for _, fields in outcomes)]
+        present = [f for f in DEFAULT_FEATURES
+                   if all(f in fields["responses"] for _, fields in outcomes)]
         values = {f: np.array([fields["responses"][f] for _, fields in outcomes])
                   for f in present}
         mean = {f: float(v.mean()) for f, v in values.items()}

@@ -5,7 +5,8 @@ rig touching it, loads it (at constant speed, or ramped up to it from rest; chos
 checked by the quasi-static run control of :mod:`dem_core.run_control`, and rerun slower if
 needed) until it fails or reaches its travel, and returns plain, picklable data: the
 responses (``peak_force_n``, ``displacement_at_peak_m``, ``initial_stiffness_n_per_m``,
-``failed`` and, for a failed run, ``work_to_failure_j``), the failure's mode and place
+``first_peak_force_n``, ``displacement_at_first_peak_m``, ``failed`` and, for a failed
+run, ``work_to_failure_j``; see :func:`responses_of`), the failure's mode and place
 (:mod:`dem_core.failure`), the force–displacement curve, broken bonds by pair type over
 time, and diagnostics (time step and its limit, steps, travel limit, wall time (without
 the warm-up), the kernels' one-off warm-up (see :func:`warm_up`), bond updates per second,
@@ -374,14 +375,17 @@ def _before_failure(curve: dict) -> int:
 
 
 def responses_of(displacement_m, force_n) -> dict[str, float]:
-    """Peak force, displacement at peak, initial stiffness and work to failure of a curve.
+    """Peak force, displacement at peak, initial stiffness, work to failure and the first
+    peak of a curve.
 
-    The initial stiffness is the least-squares slope of the points between 10 % and 50 %
-    of the peak force on the first rise: before the peak and before the first drop, a
-    fall by ``DROP_FRACTION`` of the force reached so far once it has passed the window
-    (50 % of the peak), so that a curve with two peaks does not mix its branches while the
-    ringing of a fast run at low force does not cut its window short. The work to failure
-    is the trapezoidal area under the curve up to the peak.
+    The first rise is the curve up to its first drop: a fall by ``DROP_FRACTION`` of the
+    force reached so far once that has passed 50 % of the peak (so that the ringing of a
+    fast run at low force is no drop). The first peak is the highest point of the first
+    rise; on a curve with one peak it is the peak, and on a curve with two (a tension
+    specimen whose core fails before its skin) it is the first, however the two compare.
+    The initial stiffness is the least-squares slope of the first rise's points between
+    10 % and 50 % of the peak force, so that a curve with two peaks does not mix its
+    branches. The work to failure is the trapezoidal area under the curve up to the peak.
     """
     d = np.asarray(displacement_m, float)
     f = np.asarray(force_n, float)
@@ -390,6 +394,7 @@ def responses_of(displacement_m, force_n) -> dict[str, float]:
     running = np.maximum.accumulate(f[:at + 1])
     drops = np.flatnonzero((running >= 0.5 * peak) & (f[:at + 1] < (1 - DROP_FRACTION) * running))
     rise = slice(0, int(drops[0]) if drops.size else at + 1)
+    first = int(np.argmax(f[rise]))
     window = (f[rise] >= 0.1 * peak) & (f[rise] <= 0.5 * peak)
     if np.count_nonzero(window) >= 3:
         stiffness = float(np.polyfit(d[rise][window], f[rise][window], 1)[0])
@@ -398,4 +403,6 @@ def responses_of(displacement_m, force_n) -> dict[str, float]:
     work = float(np.trapezoid(np.concatenate([[0.0], f[:at + 1]]),
                               np.concatenate([[0.0], d[:at + 1]])))
     return {"peak_force_n": peak, "displacement_at_peak_m": float(d[at]),
-            "initial_stiffness_n_per_m": stiffness, "work_to_failure_j": work}
+            "initial_stiffness_n_per_m": stiffness, "work_to_failure_j": work,
+            "first_peak_force_n": float(f[first]),
+            "displacement_at_first_peak_m": float(d[first])}

@@ -51,6 +51,13 @@ fit must improve significantly (the extra sum of squares, F on p and m − p deg
 freedom), what it leaves must be consistent with the error (χ² over the points' error,
 F on m − p and ν), and its calibrated value must lie inside its range, not at a bound.
 
+**Hold-out.** :func:`hold_out` calibrates the candidate on every condition but one and
+predicts that one, each condition in turn: a candidate that stands in for something else
+(a bond radius for a thicker stem) can be tuned to the conditions it is fitted to and
+still miss the one left out, although over all of them what it leaves passes as error
+(a single missed condition among many is diluted in the χ² over all points).  A condition
+is tested where at least two others remain and place the parameters.
+
 **Calibration.** :func:`fit_parameters` fits, per data point, a second-order response
 surface of the prediction over a design in the effect's coded parameters (or a region of
 it), then minimises
@@ -443,7 +450,10 @@ def separating_measurements(labels: Sequence[tuple[str, str]], patterns: Mapping
 class ParameterFit:
     """The calibrated coded parameters with their covariance and the surfaces' optimum,
     and each data point's surface error (``surface_se``, log units: how closely the
-    quadratic surfaces reproduce the simulations they were fitted to)."""
+    quadratic surfaces reproduce the simulations they were fitted to), its log residual
+    ln(ȳ/ŷ) at the optimum and its gradient ∂ln ŷ/∂x there (every point's, those left out
+    of the fit too), and the rank of the fit's Jacobian (below the parameters' number
+    when the points fitted cannot place them all)."""
 
     coded: np.ndarray
     covariance: np.ndarray
@@ -452,6 +462,9 @@ class ParameterFit:
     scale: float
     at_bound: tuple[bool, ...]
     surface_se: tuple[float, ...]
+    residual: np.ndarray
+    gradient: np.ndarray
+    rank: int
 
     def interval(self, level: float = 0.95) -> np.ndarray:
         """Coded confidence intervals, one row (low, high) per parameter."""
@@ -461,7 +474,7 @@ class ParameterFit:
 
 
 def fit_parameters(coded_points, predictions, measured_mean, se_relative,
-                   names: Sequence[str], lower=-1.0, upper=1.0) -> ParameterFit:
+                   names: Sequence[str], lower=-1.0, upper=1.0, fitted=None) -> ParameterFit:
     """Calibrate coded parameters so that quadratic surfaces of the predictions hit the data.
 
     ``coded_points`` is n × k (the design points evaluated), ``predictions`` n × m (each
@@ -471,6 +484,8 @@ def fit_parameters(coded_points, predictions, measured_mean, se_relative,
     at the design points adds to the data's in the fit's weights and covariance (a rough
     surface cannot place the parameters more closely than it follows the simulations);
     the bounded least-squares minimum over [−1, 1]^k is searched from every design point.
+    ``fitted`` (a mask of the m points, all by default) leaves points out of the fit; the
+    residuals and gradients are still given at every point.
     """
     x = np.asarray(coded_points, float)
     y = np.asarray(predictions, float)
@@ -491,13 +506,17 @@ def fit_parameters(coded_points, predictions, measured_mean, se_relative,
                 for c in range(y.shape[1])]
     target = np.asarray(measured_mean, float)
     se = np.hypot(np.asarray(se_relative, float), surface_se)  # the data's and the surfaces'
+    used = np.ones(len(target), bool) if fitted is None else np.asarray(fitted, bool)
 
     def predict(point):
         return np.array([s.predict(point.reshape(1, -1))[0] for s in surfaces])
 
-    def standardised(point):
+    def log_residual(point):
         # a quadratic surface may dip to 0 far from its data: held just above it
-        return np.log(target / np.maximum(predict(point), 1e-9 * target)) / se
+        return np.log(target / np.maximum(predict(point), 1e-9 * target))
+
+    def standardised(point):
+        return (log_residual(point) / se)[used]
 
     best = None
     low = np.broadcast_to(np.asarray(lower, float), (k,))
@@ -508,11 +527,85 @@ def fit_parameters(coded_points, predictions, measured_mean, se_relative,
         if best is None or result.cost < best.cost:
             best = result
     chi2 = float(2 * best.cost)
-    dof = len(target) - k
+    dof = int(used.sum()) - k
     scale = max(1.0, chi2 / dof) if dof > 0 else 1.0
     jac = best.jac
     covariance = scale * np.linalg.pinv(jac.T @ jac)
     at_bound = tuple(bool(v < lo + 1e-6 or v > hi - 1e-6)
                      for v, lo, hi in zip(best.x, low, high, strict=True))
+    step = 1e-6 * np.eye(k)
+    gradient = np.column_stack([(log_residual(best.x - h) - log_residual(best.x + h)) / 2e-6
+                                for h in step])
     return ParameterFit(best.x, covariance, chi2, dof, scale, at_bound,
-                        tuple(float(v) for v in surface_se))
+                        tuple(float(v) for v in surface_se), log_residual(best.x), gradient,
+                        int(np.linalg.matrix_rank(jac)))
+
+
+HOLD_OUT_CONDITIONS = 2  # conditions a hold-out calibrates on, at least
+
+
+@dataclass(frozen=True)
+class HoldOut:
+    """Each condition predicted from the candidate calibrated on the others: the conditions
+    tested (those whose others place every parameter), each one's p-value and whether it
+    is rejected (Holm), and the conditions that could not be tested."""
+
+    tested: tuple[str, ...]
+    p_values: tuple[float, ...]
+    rejected: tuple[bool, ...]
+    untestable: tuple[str, ...]
+
+    @property
+    def passed(self) -> bool:
+        """No condition is mispredicted by the calibration on the others (true too when
+        none could be tested: then the hold-out has no evidence either way)."""
+        return not any(self.rejected)
+
+    def as_dict(self) -> dict:
+        """JSON-ready form, with ``passed``."""
+        return {**self.__dict__, "passed": self.passed}
+
+
+def hold_out(coded_points, predictions, measured_mean, se_relative, names: Sequence[str],
+             groups: Sequence[str], df_error: float, alpha: float, lower=-1.0,
+             upper=1.0) -> HoldOut:
+    """Calibrate on every condition (``groups``, one label per data point) but one and
+    predict that one, for each condition in turn (a cross-validation of the calibration).
+
+    A candidate that only stands in for something else, fitted where it can compensate,
+    misses a condition it was not fitted to. For the held-out points, with r their log
+    residuals at the other conditions' optimum, G their gradients and Σ that optimum's
+    covariance, V = diag(se²) + G Σ Gᵀ (the data's and surfaces' error and the
+    calibration's) and χ² = rᵀ V⁻¹ r; χ²/m on m and ν = ``df_error`` degrees of freedom
+    gives the p-value, and Holm's procedure over the conditions at ``alpha`` the
+    rejections. A condition is tested only where at least HOLD_OUT_CONDITIONS others
+    remain and place every parameter (more points than parameters, a fit of full rank):
+    calibrated on one condition alone, a rig's own surfaces decide, and on the unit
+    specimen's rough surfaces the true core bond radius ratio, calibrated on shear, missed
+    tension (p = 0.0014).
+    """
+    labels = np.asarray(groups)
+    k = np.asarray(coded_points).shape[1]
+    tested, p_values, untestable = [], [], []
+    conditions = list(dict.fromkeys(labels.tolist()))
+    for group in conditions:
+        out = labels == group
+        if len(conditions) - 1 < HOLD_OUT_CONDITIONS or np.count_nonzero(~out) <= k:
+            untestable.append(group)
+            continue
+        fit = fit_parameters(coded_points, predictions, measured_mean, se_relative, names,
+                             lower, upper, fitted=~out)
+        if fit.rank < k:
+            untestable.append(group)
+            continue
+        se = np.hypot(np.asarray(se_relative, float), fit.surface_se)[out]
+        g = fit.gradient[out]
+        v = np.diag(se**2) + g @ fit.covariance @ g.T
+        r = fit.residual[out]
+        chi2 = float(r @ np.linalg.solve(v, r))
+        m = int(np.count_nonzero(out))
+        tested.append(group)
+        p_values.append(float(stats.f.sf(chi2 / m, m, df_error)))
+    rejected = holm(p_values, alpha)[0] if p_values else np.zeros(0, bool)
+    return HoldOut(tuple(tested), tuple(p_values), tuple(bool(x) for x in rejected),
+                   tuple(untestable))

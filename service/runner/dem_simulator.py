@@ -16,8 +16,10 @@ dot (``core_core_normal_stiffness``, the seed paper's Table 1 names). The run's 
 the specimen packing; ``bond_radius_ratio`` (λ of every pair) and ``particle_friction``
 (the particles' Coulomb coefficient), both ``material`` values, may be factors too. The
 run's responses are ``peak_force_n``, ``displacement_at_peak_m``,
-``initial_stiffness_n_per_m``, ``failed`` (1 or 0: a run that did not fail within its
-travel has its peak censored) and, for a failed run, ``work_to_failure_j``; the failure
+``initial_stiffness_n_per_m``, ``first_peak_force_n`` and ``displacement_at_first_peak_m``
+(the highest point before the curve's first drop; the peak itself on a one-peak curve),
+``failed`` (1 or 0: a run that did not fail within its travel has its peak censored) and,
+for a failed run, ``work_to_failure_j``; the failure
 mode and location and the quasi-static run control are in the curve's diagnostics.
 """
 

@@ -169,11 +169,14 @@ def test_responses_of_a_known_curve():
     assert r["displacement_at_peak_m"] == pytest.approx(1e-3)
     assert r["initial_stiffness_n_per_m"] == pytest.approx(1e5)
     assert r["work_to_failure_j"] == pytest.approx(0.5 * 100 * 1e-3)
+    assert r["first_peak_force_n"] == r["peak_force_n"]  # one peak: the first is the peak
+    assert r["displacement_at_first_peak_m"] == r["displacement_at_peak_m"]
 
 
-def test_a_two_peak_curve_takes_its_stiffness_from_the_first_rise():
+def test_a_two_peak_curve_takes_its_stiffness_and_first_peak_from_the_first_rise():
     """Issue 34's tension curve: 480 N at 0.96 mm, a drop, then 506 N at 3.05 mm. The
-    10–50 % window of the higher peak used to span the drop and the second rise."""
+    10–50 % window of the higher peak used to span the drop and the second rise; the
+    first peak is the 480 N one, whichever of the two is higher."""
     d = np.concatenate([np.linspace(0, 0.96e-3, 25), np.linspace(1.0e-3, 1.3e-3, 7),
                         np.linspace(1.4e-3, 3.05e-3, 20)])
     first = 5e5 * d[:25]
@@ -182,6 +185,11 @@ def test_a_two_peak_curve_takes_its_stiffness_from_the_first_rise():
     r = responses_of(d, np.concatenate([first, fallen, second]))
     assert r["peak_force_n"] == pytest.approx(506.0)
     assert r["initial_stiffness_n_per_m"] == pytest.approx(5e5)
+    assert r["first_peak_force_n"] == pytest.approx(480.0)
+    assert r["displacement_at_first_peak_m"] == pytest.approx(0.96e-3)
+    lower = responses_of(d, np.concatenate([first, fallen, second - 60.0]))
+    assert lower["peak_force_n"] == pytest.approx(480.0)  # the second peak, 446 N, is lower
+    assert lower["first_peak_force_n"] == pytest.approx(480.0)
 
 
 def short_tension(threads: int):

@@ -10,6 +10,7 @@ from doe.discrepancy import (
     detection_limit,
     fit_parameters,
     fit_signature,
+    hold_out,
     holm,
     pooled_cv,
     pooled_packing_cv,
@@ -275,3 +276,58 @@ def test_the_named_candidate_is_chosen_among_the_significant_ones():
     assert table["aic"].idxmin() == "A"
     assert table.loc["A", "p_adjusted"] >= 0.05 > table.loc["B", "p_adjusted"]
     assert ranking.named == "B"
+
+
+HOLD_OUT_DESIGN = np.array([[-1.0], [-0.5], [0.0], [0.5], [1.0]])
+
+
+def hold_out_case(sensitivities, moves, se=0.03):
+    """A one-parameter candidate that moves condition c's prediction by q(s_c·x), and data
+    moved by q(m_c), with q(u) = 1 + u + u²/2 ≈ e^u (quadratic in x, so the surfaces are
+    exact)."""
+    def q(u):
+        return 1.0 + u + 0.5 * u**2
+    s = np.asarray(sensitivities, float)
+    predictions = np.vstack([100.0 * q(s * t) for t in HOLD_OUT_DESIGN[:, 0]])
+    return predictions, 100.0 * q(np.asarray(moves, float)), np.full(len(s), se)
+
+
+def test_a_candidate_that_misses_one_condition_fails_the_hold_out_but_not_the_fit():
+    """Six conditions moved alike; the candidate moves five of them and not the sixth. On
+    all six it improves the fit and what it leaves passes as error (χ²/5 = 2.2 on 5 and 30
+    degrees of freedom, p ≈ 0.08): the rule before the hold-out confirmed it. Calibrated on
+    the other five it misses the sixth (p ≈ 0.002, inside Holm's 0.05/6)."""
+    predictions, measured, se = hold_out_case([0.2] * 5 + [0.0], [0.1] * 6)
+    names = [f"c{j}" for j in range(6)]
+    fit = fit_parameters(HOLD_OUT_DESIGN, predictions, measured, se, ["A"])
+    before = np.log(measured / predictions[2])
+    check = confirmation(before, fit.residual, se, 1, 30, 0.05)
+    assert check.improvement_p < 0.05 and check.consistency_p > 0.05 and check.confirmed
+    held = hold_out(HOLD_OUT_DESIGN, predictions, measured, se, ["A"], names, 30, 0.05)
+    assert held.tested == tuple(names) and held.untestable == ()
+    assert held.rejected == (False,) * 5 + (True,)
+    assert held.p_values[5] < 0.05 / 6 < min(held.p_values[:5])
+    assert not held.passed
+
+
+def test_a_candidate_that_explains_every_condition_passes_the_hold_out():
+    rng = np.random.default_rng(11)
+    sensitivities = np.array([0.2, 0.15, 0.3, 0.1, 0.25, 0.2])
+    predictions, measured, se = hold_out_case(sensitivities, 0.5 * sensitivities)  # x = 0.5
+    measured *= np.exp(0.01 * rng.standard_normal(6))
+    held = hold_out(HOLD_OUT_DESIGN, predictions, measured, se, ["A"],
+                    [f"c{j}" for j in range(6)], 30, 0.05)
+    assert held.passed and len(held.tested) == 6 and min(held.p_values) > 0.05
+
+
+def test_a_condition_whose_others_cannot_place_the_parameter_is_not_tested():
+    """Only the first condition moves with the candidate: without it the others give the
+    parameter no gradient, so the first cannot be predicted from them. With two conditions
+    neither is tested: one condition alone is no calibration to cross-validate."""
+    predictions, measured, se = hold_out_case([0.2, 0.0, 0.0], [0.1, 0.0, 0.0])
+    held = hold_out(HOLD_OUT_DESIGN, predictions, measured, se, ["A"], ["a", "b", "c"],
+                    30, 0.05)
+    assert held.untestable == ("a",) and held.tested == ("b", "c") and held.passed
+    predictions, measured, se = hold_out_case([0.2, 0.0], [0.1, 0.1])
+    pair = hold_out(HOLD_OUT_DESIGN, predictions, measured, se, ["A"], ["a", "b"], 30, 0.05)
+    assert pair.tested == () and pair.untestable == ("a", "b") and pair.passed

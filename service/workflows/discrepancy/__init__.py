@@ -26,8 +26,8 @@ The candidates, physical effects and the model's own parameters, and their codin
 """
 
 from service.workflows.discrepancy.evaluation import detection
+from service.workflows.discrepancy.requests import DEFAULT_FEATURES, FEATURES
 from service.workflows.discrepancy.settings import (
-    FEATURES,
     STAGES,
     DiscrepancyError,
     DiscrepancySettings,
@@ -39,7 +39,7 @@ from service.workflows.discrepancy.settings import (
 from service.workflows.discrepancy.workflow import Discrepancy
 
 __all__ = [
-    "FEATURES", "STAGES", "Discrepancy", "DiscrepancyError", "DiscrepancySettings",
-    "condition_overrides", "detection", "discrepancy_settings", "measured_replicates",
-    "model_parameter_candidates",
+    "DEFAULT_FEATURES", "FEATURES", "STAGES", "Discrepancy", "DiscrepancyError",
+    "DiscrepancySettings", "condition_overrides", "detection", "discrepancy_settings",
+    "measured_replicates", "model_parameter_candidates",
 ]

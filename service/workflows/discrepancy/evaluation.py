@@ -19,8 +19,8 @@ from doe.discrepancy import (
 )
 from service.workflows.discrepancy.catalogue import candidates_of
 from service.workflows.discrepancy.findings import finding, headline
+from service.workflows.discrepancy.requests import DEFAULT_FEATURES, FEATURES
 from service.workflows.discrepancy.settings import (
-    FEATURES,
     DiscrepancySettings,
     baseline,
     parameter_change,
@@ -231,7 +231,7 @@ def unmeasured_where_it_disagrees(settings: DiscrepancySettings, evaluations: di
     that disagree (the shape of the disagreement across features tells effects apart)."""
     measured = set(measured_points(settings))
     disagreeing = list(dict.fromkeys(table["condition"][table["significant"]]))
-    return [{"condition": c, "feature": f} for c in disagreeing for f in FEATURES
+    return [{"condition": c, "feature": f} for c in disagreeing for f in DEFAULT_FEATURES
             if (c, f) not in measured and _predicted_everywhere(evaluations, c, f)]
 
 
@@ -239,7 +239,7 @@ def _separating(settings: DiscrepancySettings, evaluations: dict, ranking, cv) -
     measured = set(measured_points(settings))
     conditions = [m.name for m in settings.measurements] + [
         c.name for c in settings.extra_conditions]
-    others = [(c, f) for c in conditions for f in FEATURES
+    others = [(c, f) for c in conditions for f in DEFAULT_FEATURES
               if (c, f) not in measured and _predicted_everywhere(evaluations, c, f)]
     if not others:
         return []

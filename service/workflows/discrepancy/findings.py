@@ -126,8 +126,9 @@ def detection_words(found: dict, settings: DiscrepancySettings) -> str:
 def confirms(after: dict) -> bool:
     """Whether a calibrated candidate explains the disagreement: its confirmation
     (:func:`doe.discrepancy.confirmation`) under one error model, its value inside its
-    range."""
-    return bool(after["confirmation"]["confirmed"])
+    range, and every condition predicted by its calibration on the others
+    (:func:`doe.discrepancy.hold_out`)."""
+    return bool(after["confirmation"]["confirmed"] and after["hold_out"]["passed"])
 
 
 def tested(found: dict, tests: list[dict], settings: DiscrepancySettings) -> dict:
@@ -143,6 +144,7 @@ def tested(found: dict, tests: list[dict], settings: DiscrepancySettings) -> dic
                 **{k: t["after"]["confirmation"][k] for k in
                    ("improvement_f", "improvement_p", "consistency_p", "at_bound")},
                 "interval_at_bound": t["after"]["interval_at_bound"],
+                "hold_out": t["after"]["hold_out"],
                 "significant": t["after"]["significant"],
                 "parameter_change": parameter_change(settings, t["candidate"],
                                                      t["calibration"]["coded"].get(
@@ -162,7 +164,8 @@ def tested(found: dict, tests: list[dict], settings: DiscrepancySettings) -> dic
     evidence = (f"{geometry_words(out['geometry'])}{_sentence(_evidence(out, settings))} "
                 f"{detection_words(out, settings)}")
     rule = (f"a significant improvement (p < {settings.alpha}), what is left "
-            "consistent with the error and a value inside its range would have named")
+            "consistent with the error, a value inside its range and every condition "
+            "predicted from the others would have named")
     if chosen:
         out["finding"] = f"{out['headline']}: {left}. {evidence}"
     elif len(tests) == 1:
@@ -182,6 +185,16 @@ def _tests_in_words(test: dict, settings: DiscrepancySettings) -> str:
              + ("" if test["improvement_p"] < alpha else ", not significant")
              + f"; what is left against the error: p = {test['consistency_p']:.2g}"
              + (", consistent" if test["consistency_p"] > alpha else ", more than error"))
+    held = test["hold_out"]
+    missed = [c for c, r in zip(held["tested"], held["rejected"], strict=True) if r]
+    if missed:
+        p_values = dict(zip(held["tested"], held["p_values"], strict=True))
+        words += ("; calibrated on the other conditions it mispredicts "
+                  + ", ".join(f"{c} (p = {p_values[c]:.2g})" for c in missed)
+                  + ", so it stands in for something else there and is not confirmed")
+    elif held["tested"]:
+        words += (f"; each of {len(held['tested'])} condition(s) is predicted from its "
+                  "calibration on the others")
     if test["at_bound"]:
         words += "; it is calibrated at the bound of its range, so it is not confirmed"
     elif test["interval_at_bound"]:

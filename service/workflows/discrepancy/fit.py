@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from doe.designs import central_composite, default_factor_names
-from doe.discrepancy import fit_parameters
+from doe.discrepancy import fit_parameters, hold_out
 from service.workflows.discrepancy.catalogue import candidates_of, find_parameter
 from service.workflows.discrepancy.evaluation import (
     measured_points,
@@ -53,6 +53,9 @@ def fit_effect(settings: DiscrepancySettings, evaluations: dict, effect: str,
 
     The surfaces are fitted to the evaluations inside the region ``half_width`` around
     ``centre`` (the whole coded range by default), and the optimum is searched there.
+    ``hold_out`` predicts each measured condition from the calibration on the others
+    (:func:`doe.discrepancy.hold_out`), the error's degrees of freedom those of the
+    residuals.
     """
     names, _ = calibration_points(settings, effect)
     middle = _window_centre(names, centre, half_width)
@@ -69,9 +72,12 @@ def fit_effect(settings: DiscrepancySettings, evaluations: dict, effect: str,
     replicates = replicate_values(settings)
     mean = np.array([np.mean(replicates[p]) for p in points])
     # the residuals' error, in log units (the model's packing spread included)
-    se = residuals(settings, evaluations[point_key(settings, baseline(settings))])[
-        "residual_se"].to_numpy()
-    fit = fit_parameters(x, y, mean, se, default_factor_names(len(names)), lower, upper)
+    base = residuals(settings, evaluations[point_key(settings, baseline(settings))])
+    se = base["residual_se"].to_numpy()
+    factor_names = default_factor_names(len(names))
+    fit = fit_parameters(x, y, mean, se, factor_names, lower, upper)
+    held = hold_out(x, y, mean, se, factor_names, [c for c, _ in points],
+                    float(np.median(base["df"])), settings.alpha, lower, upper)
     interval = np.clip(fit.interval(), -1.0, 1.0)
     coded = {n: float(v) for n, v in zip(names, fit.coded, strict=True)}
     full = {**baseline(settings), **coded}
@@ -93,5 +99,5 @@ def fit_effect(settings: DiscrepancySettings, evaluations: dict, effect: str,
                                                       or interval[j, 1] >= 1.0 - RANGE_EDGE)})
     return {"effect": effect, "coded": full, "parameters": table, "chi2": fit.chi2,
             "dof": fit.dof, "scale": fit.scale, "design_points": len(inside),
-            "surface_se": list(fit.surface_se),
+            "surface_se": list(fit.surface_se), "hold_out": held.as_dict(),
             "half_width": half_width}

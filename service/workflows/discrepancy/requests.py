@@ -10,6 +10,14 @@ from pydantic import Field, model_validator
 from dem_core.simulate import FIDELITIES
 from service.workflows.fields import Seed, Strict
 
+# The features a condition's curve gives (dem_core.simulate.responses_of). Unless a request
+# names its own, the first four are read: on a curve with one peak the first peak repeats
+# the peak, so it is asked for where a curve has two (a core failing before its skin).
+FEATURES = ("peak_force_n", "displacement_at_peak_m", "initial_stiffness_n_per_m",
+            "work_to_failure_j", "first_peak_force_n", "displacement_at_first_peak_m")
+DEFAULT_FEATURES = FEATURES[:4]
+Feature = Literal[FEATURES]  # type: ignore[valid-type]
+
 
 class ConditionIn(Strict):
     """A test condition: the study's rig, specimen and effects with these keys replaced.
@@ -68,8 +76,7 @@ class DiscrepancyIn(Strict):
     model: ModelIn
     measurements: list[MeasurementIn] = Field(min_length=1, max_length=200)
     extra_conditions: list[ConditionIn] = Field(default_factory=list, max_length=50)
-    features: list[Literal["peak_force_n", "displacement_at_peak_m",
-                           "initial_stiffness_n_per_m", "work_to_failure_j"]] | None = None
+    features: list[Feature] | None = None
     candidates: list[str] | None = Field(default=None, min_length=1)
     add: str = "auto"
     retune: list[str] = Field(default_factory=list, max_length=4)

@@ -18,12 +18,16 @@ from service.workflows.discrepancy.catalogue import (
     find_parameter,
     parameter_candidate,
 )
-from service.workflows.discrepancy.requests import ConditionIn, DiscrepancyIn, GeometryIn
+from service.workflows.discrepancy.requests import (
+    DEFAULT_FEATURES,
+    FEATURES,
+    ConditionIn,
+    DiscrepancyIn,
+    Feature,
+    GeometryIn,
+)
 from service.workflows.fields import Strict
 
-FEATURES = ("peak_force_n", "displacement_at_peak_m", "initial_stiffness_n_per_m",
-            "work_to_failure_j")
-Feature = Literal[FEATURES]  # type: ignore[valid-type]
 STAGES = ("signatures", "calibration", "verification")
 
 
@@ -107,14 +111,13 @@ def discrepancy_settings(body: dict, study: dict, model_parameters: dict[str, fl
                                    "is used twice")
         seen.add(condition["name"])
         check_condition(condition, f"conditions[{index}]", candidate_names)
-    # a curve is kept as its four features (the settings are re-read on every pass)
+    # a curve is kept as its features (the settings are re-read on every pass)
     measurements = [{**{k: v for k, v in m.items() if k != "curves"},
                      "replicates": measured_replicates(m, f"measurements[{i}]"),
                      "curves_read": len(m.get("curves") or [])}
                     for i, m in enumerate(body["measurements"])]
-    features = list(dict.fromkeys(body.get("features") or [])) or [f for f in FEATURES
-                                        if any(f in r for m in measurements
-                                               for r in m["replicates"])]
+    features = list(dict.fromkeys(body.get("features") or [])) or [
+        f for f in DEFAULT_FEATURES if any(f in r for m in measurements for r in m["replicates"])]
     replicates = {(m["name"], f): [r[f] for r in m["replicates"] if f in r]
                   for m in measurements for f in features}
     cv = pooled_cv({k: v for k, v in replicates.items() if v})
@@ -201,7 +204,7 @@ def check_condition(condition: dict, where: str, candidate_names: set[str]) -> N
 
 
 def measured_replicates(measurement: dict, where: str) -> list[dict]:
-    """A measurement's replicates as feature dicts; curves become the four features.
+    """A measurement's replicates as feature dicts; curves become their features.
 
     A curve's features follow the simulator's own definitions
     (:func:`dem_core.simulate.responses_of`), so model and measurement are read alike.

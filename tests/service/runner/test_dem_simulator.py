@@ -43,7 +43,9 @@ def test_a_run_returns_responses_curve_and_provenance():
     out = simulate(request({"core_core_critical_shear_stress": 2.0e8},
                            {"rig": {"kind": "shear"}}), fractions.append)
     assert set(out.responses) == {"peak_force_n", "displacement_at_peak_m",
-                                  "initial_stiffness_n_per_m", "work_to_failure_j", "failed"}
+                                  "initial_stiffness_n_per_m", "work_to_failure_j",
+                                  "first_peak_force_n", "displacement_at_first_peak_m",
+                                  "failed"}
     assert out.responses["failed"] == 1.0
     diagnostics = out.curve["diagnostics"]
     assert diagnostics["failure"]["mode"] == "shear"

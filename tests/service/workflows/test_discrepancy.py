@@ -17,6 +17,7 @@ from service.workflows.discrepancy import (
     DiscrepancyError,
     DiscrepancySettings,
     discrepancy_settings,
+    measured_replicates,
 )
 from service.workflows.discrepancy.catalogue import EFFECTS, EffectParameter, parameter_candidate
 from service.workflows.local import LocalRunner, run_locally
@@ -327,9 +328,38 @@ def test_the_model_parameters_tested_are_the_factors_radius_ratios_and_friction(
     assert found["skin_core.critical_normal_stress"]["value"] == 6e7
 
 
-def test_a_measured_curve_is_read_as_the_four_features():
-    from service.workflows.discrepancy import measured_replicates
+def two_peak_curve(first_n: float) -> dict:
+    """A tension curve whose core fails first: a rise to ``first_n`` at 1 mm, a drop to
+    30 %, then a second rise to 1.2 × ``first_n`` at 3 mm."""
+    d = np.linspace(0.0, 3e-3, 31)
+    f = np.where(d <= 1e-3, first_n * d / 1e-3,
+                 0.3 * first_n + (1.2 - 0.3) * first_n * (d - 1.1e-3) / 1.9e-3)
+    f[11] = 0.3 * first_n
+    return {"displacement_m": d.tolist(), "force_n": f.tolist()}
 
+
+def test_the_first_peak_of_two_peak_curves_is_a_feature_asked_for_by_name(api):
+    _, study = api
+    curves = [two_peak_curve(first) for first in (480.0, 500.0, 455.0)]
+    (replicate, *_) = measured_replicates({"curves": curves}, "measurements[0]")
+    assert replicate["first_peak_force_n"] == pytest.approx(480.0)
+    assert replicate["displacement_at_first_peak_m"] == pytest.approx(1e-3)
+    assert replicate["peak_force_n"] == pytest.approx(1.2 * 480.0)
+    measurements = [{"name": "tension", "rig": {"kind": "tension"}, "curves": curves}]
+    plain = DiscrepancyIn(model={"parameters": {"A": 1e11}},
+                          measurements=measurements).model_dump()
+    assert discrepancy_settings(plain, study, {"A": 1e11}).features == [
+        "peak_force_n", "displacement_at_peak_m", "initial_stiffness_n_per_m",
+        "work_to_failure_j"]
+    asked = DiscrepancyIn(model={"parameters": {"A": 1e11}}, measurements=measurements,
+                          features=["first_peak_force_n"]).model_dump()
+    settings = discrepancy_settings(asked, study, {"A": 1e11})
+    assert settings.features == ["first_peak_force_n"]
+    assert [r["first_peak_force_n"] for r in settings.measurements[0].replicates] == (
+        pytest.approx([480.0, 500.0, 455.0]))
+
+
+def test_a_measured_curve_is_read_as_its_features():
     d = [*np.linspace(0, 0.002, 21).tolist(), 0.0021, 0.0022]
     f = [*(5e5 * x for x in d[:21]), 400.0, 100.0]  # linear to 1000 N at 2 mm, then fails
     (features,) = measured_replicates({"curves": [{"displacement_m": d, "force_n": f}]},
@@ -338,6 +368,7 @@ def test_a_measured_curve_is_read_as_the_four_features():
     assert features["displacement_at_peak_m"] == pytest.approx(0.002)
     assert features["initial_stiffness_n_per_m"] == pytest.approx(5e5)
     assert features["work_to_failure_j"] == pytest.approx(0.5 * 1000.0 * 0.002)
+    assert features["first_peak_force_n"] == features["peak_force_n"]
 
 
 def test_asked_to_retune_a_bond_parameter_it_calibrates_both_with_intervals(api, runner):
