@@ -31,7 +31,7 @@ from dem_core.rigs import RigSpec, mount
 from dem_core.scene import ContactLaw, Material, Scene
 from dem_core.specimen import CORE, SKIN, SpecimenSpec, specimen
 
-ENGINE_VERSION = "dem_core-4"
+ENGINE_VERSION = "dem_core-5"
 DROP_FRACTION = 0.2  # a fall by this share of the force so far ends the first rise
 # The seed paper's densities; its particle moduli are not printed, so 100 MPa is assumed
 # (they matter only where spheres physically overlap).

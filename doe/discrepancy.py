@@ -547,12 +547,14 @@ HOLD_OUT_CONDITIONS = 2  # conditions a hold-out calibrates on, at least
 @dataclass(frozen=True)
 class HoldOut:
     """Each condition predicted from the candidate calibrated on the others: the conditions
-    tested (those whose others place every parameter), each one's p-value and whether it
-    is rejected (Holm), and the conditions that could not be tested."""
+    tested (those whose others place every parameter), each one's p-value, whether it is
+    rejected (Holm, or ``outside``: calibrated on the others the parameters leave the
+    calibration region), and the conditions that could not be tested."""
 
     tested: tuple[str, ...]
     p_values: tuple[float, ...]
     rejected: tuple[bool, ...]
+    outside: tuple[bool, ...]
     untestable: tuple[str, ...]
 
     @property
@@ -578,7 +580,10 @@ def hold_out(coded_points, predictions, measured_mean, se_relative, names: Seque
     covariance, V = diag(se²) + G Σ Gᵀ (the data's and surfaces' error and the
     calibration's) and χ² = rᵀ V⁻¹ r; χ²/m on m and ν = ``df_error`` degrees of freedom
     gives the p-value, and Holm's procedure over the conditions at ``alpha`` the
-    rejections. A condition is tested only where at least HOLD_OUT_CONDITIONS others
+    rejections. A calibration on the others that ends at a bound of the region which is
+    not the range's own (a refinement window around the optimum of all conditions, the
+    held-out one among them) would be held near that optimum: the condition is rejected
+    as ``outside`` instead. A condition is tested only where at least HOLD_OUT_CONDITIONS others
     remain and place every parameter (more points than parameters, a fit of full rank):
     calibrated on one condition alone, a rig's own surfaces decide, and on the unit
     specimen's rough surfaces the true core bond radius ratio, calibrated on shear, missed
@@ -586,7 +591,9 @@ def hold_out(coded_points, predictions, measured_mean, se_relative, names: Seque
     """
     labels = np.asarray(groups)
     k = np.asarray(coded_points).shape[1]
-    tested, p_values, untestable = [], [], []
+    low = np.broadcast_to(np.asarray(lower, float), (k,))
+    high = np.broadcast_to(np.asarray(upper, float), (k,))
+    tested, p_values, outside, untestable = [], [], [], []
     conditions = list(dict.fromkeys(labels.tolist()))
     for group in conditions:
         out = labels == group
@@ -606,6 +613,9 @@ def hold_out(coded_points, predictions, measured_mean, se_relative, names: Seque
         m = int(np.count_nonzero(out))
         tested.append(group)
         p_values.append(float(stats.f.sf(chi2 / m, m, df_error)))
+        outside.append(bool(np.any(((fit.coded <= low + 1e-6) & (low > -1.0 + 1e-9))
+                                   | ((fit.coded >= high - 1e-6) & (high < 1.0 - 1e-9)))))
     rejected = holm(p_values, alpha)[0] if p_values else np.zeros(0, bool)
-    return HoldOut(tuple(tested), tuple(p_values), tuple(bool(x) for x in rejected),
-                   tuple(untestable))
+    return HoldOut(tuple(tested), tuple(p_values),
+                   tuple(bool(r or o) for r, o in zip(rejected, outside, strict=True)),
+                   tuple(outside), tuple(untestable))

@@ -331,3 +331,18 @@ def test_a_condition_whose_others_cannot_place_the_parameter_is_not_tested():
     predictions, measured, se = hold_out_case([0.2, 0.0], [0.1, 0.1])
     pair = hold_out(HOLD_OUT_DESIGN, predictions, measured, se, ["A"], ["a", "b"], 30, 0.05)
     assert pair.tested == () and pair.untestable == ("a", "b") and pair.passed
+
+
+def test_a_hold_out_calibration_that_leaves_the_refinement_window_is_rejected():
+    """In a window of [−0.2, 0.8] (a refinement round's, inside the range), three
+    conditions alone want x = 0.9 and the fourth pulls the joint optimum into the window:
+    calibrated without the fourth the parameter ends at the window's edge, so the fourth
+    is rejected as outside rather than tested near the joint optimum."""
+    predictions, measured, se = hold_out_case([0.2, 0.2, 0.2, 0.5], [0.18, 0.18, 0.18, 0.1])
+    held = hold_out(HOLD_OUT_DESIGN, predictions, measured, se, ["A"], list("abcd"), 30,
+                    0.05, lower=-0.2, upper=0.8)
+    assert held.tested == tuple("abcd")
+    assert held.outside[3] and held.rejected[3] and not held.passed
+    inside = hold_out(HOLD_OUT_DESIGN, predictions, measured, se, ["A"], list("abcd"), 30,
+                      0.05)  # the whole range: no window to leave
+    assert not any(inside.outside)

@@ -128,7 +128,13 @@ def confirms(after: dict) -> bool:
     (:func:`doe.discrepancy.confirmation`) under one error model, its value inside its
     range, and every condition predicted by its calibration on the others
     (:func:`doe.discrepancy.hold_out`)."""
-    return bool(after["confirmation"]["confirmed"] and after["hold_out"]["passed"])
+    return bool(after["confirmation"]["confirmed"] and hold_out_of(after)["passed"])
+
+
+def hold_out_of(after: dict) -> dict:
+    """A tested candidate's hold-out (none tested in one verified before it existed)."""
+    return after.get("hold_out") or {"tested": [], "p_values": [], "rejected": [],
+                                     "outside": [], "untestable": [], "passed": True}
 
 
 def tested(found: dict, tests: list[dict], settings: DiscrepancySettings) -> dict:
@@ -144,7 +150,7 @@ def tested(found: dict, tests: list[dict], settings: DiscrepancySettings) -> dic
                 **{k: t["after"]["confirmation"][k] for k in
                    ("improvement_f", "improvement_p", "consistency_p", "at_bound")},
                 "interval_at_bound": t["after"]["interval_at_bound"],
-                "hold_out": t["after"]["hold_out"],
+                "hold_out": hold_out_of(t["after"]),
                 "significant": t["after"]["significant"],
                 "parameter_change": parameter_change(settings, t["candidate"],
                                                      t["calibration"]["coded"].get(
@@ -186,15 +192,26 @@ def _tests_in_words(test: dict, settings: DiscrepancySettings) -> str:
              + f"; what is left against the error: p = {test['consistency_p']:.2g}"
              + (", consistent" if test["consistency_p"] > alpha else ", more than error"))
     held = test["hold_out"]
-    missed = [c for c, r in zip(held["tested"], held["rejected"], strict=True) if r]
-    if missed:
+    outside = held.get("outside") or [False] * len(held["tested"])
+    missed = [c for c, r, o in zip(held["tested"], held["rejected"], outside, strict=True)
+              if r and not o]
+    left = [c for c, o in zip(held["tested"], outside, strict=True) if o]
+    if missed or left:
         p_values = dict(zip(held["tested"], held["p_values"], strict=True))
-        words += ("; calibrated on the other conditions it mispredicts "
-                  + ", ".join(f"{c} (p = {p_values[c]:.2g})" for c in missed)
+        parts = []
+        if missed:
+            parts.append("mispredicts " + ", ".join(f"{c} (p = {p_values[c]:.2g})"
+                                                    for c in missed))
+        if left:
+            parts.append("leaves its calibration region without " + ", ".join(left))
+        words += ("; calibrated on the other conditions it " + " and ".join(parts)
                   + ", so it stands in for something else there and is not confirmed")
     elif held["tested"]:
         words += (f"; each of {len(held['tested'])} condition(s) is predicted from its "
                   "calibration on the others")
+    else:
+        words += ("; no condition could be predicted from the others (a hold-out needs "
+                  "two other conditions that place the parameters)")
     if test["at_bound"]:
         words += "; it is calibrated at the bound of its range, so it is not confirmed"
     elif test["interval_at_bound"]:

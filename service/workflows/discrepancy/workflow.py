@@ -170,7 +170,7 @@ class Discrepancy:
                   "gap_reduction": 1.0 - gap / found["weighted_rms"]
                   if found["weighted_rms"] else 0.0,
                   "noise_floor": noise_floor(se), "confirmation": check.as_dict(),
-                  "hold_out": calibration["hold_out"],
+                  "hold_out": calibration.get("hold_out"),
                   "interval_at_bound": any(r["interval_at_range_bound"] for r in rows)}
         tests = [*campaign["outputs"].get("tests", []),
                  {"candidate": found["added"], "calibration": calibration, "after": result}]

@@ -179,6 +179,9 @@ def test_a_mis_calibrated_core_bond_radius_is_named_as_the_parameter_and_how_far
     outputs, _ = analyse(runner, HIDDEN_RADIUS, FAST)
     found = outputs["discrepancy"]
     assert found["named"] == "core_core.radius_ratio", found["finding"]
+    # two conditions: the hold-out has no two others to calibrate on, and says so
+    assert outputs["after"]["hold_out"]["tested"] == []
+    assert "no condition could be predicted from the others" in found["finding"]
     # off by about −15 %: −18 % here, within its interval (0.73–0.90, widened by the
     # calibration surfaces' own error on this rough specimen), which holds 0.85
     assert -0.25 < found["parameter_change"] < -0.10
