@@ -584,7 +584,8 @@ def hold_out(coded_points, predictions, measured_mean, se_relative, names: Seque
     not the range's own (a refinement window around the optimum of all conditions, the
     held-out one among them) would be held near that optimum: the condition is rejected
     as ``outside`` instead. A condition is tested only where at least HOLD_OUT_CONDITIONS others
-    remain and place every parameter (more points than parameters, a fit of full rank):
+    remain and place every parameter (more points than parameters, a fit of full rank, and
+    each parameter's 95 % spread from their errors narrower than the region):
     calibrated on one condition alone, a rig's own surfaces decide, and on the unit
     specimen's rough surfaces the true core bond radius ratio, calibrated on shear, missed
     tension (p = 0.0014).
@@ -602,9 +603,14 @@ def hold_out(coded_points, predictions, measured_mean, se_relative, names: Seque
             continue
         fit = fit_parameters(coded_points, predictions, measured_mean, se_relative, names,
                              lower, upper, fitted=~out)
-        if fit.rank < k:
+        # the parameters' 95 % spread from the others' errors alone (not scaled by their
+        # misfit, nor widened by few degrees of freedom): wider than the region, unplaced
+        spread = 2.0 * 1.96 * np.sqrt(np.diag(fit.covariance) / fit.scale)
+        if fit.rank < k or np.any(spread > high - low):
             untestable.append(group)
             continue
+        pinned = bool(np.any(((fit.coded <= low + 1e-6) & (low > -1.0 + 1e-9))
+                             | ((fit.coded >= high - 1e-6) & (high < 1.0 - 1e-9))))
         se = np.hypot(np.asarray(se_relative, float), fit.surface_se)[out]
         g = fit.gradient[out]
         v = np.diag(se**2) + g @ fit.covariance @ g.T
@@ -613,8 +619,7 @@ def hold_out(coded_points, predictions, measured_mean, se_relative, names: Seque
         m = int(np.count_nonzero(out))
         tested.append(group)
         p_values.append(float(stats.f.sf(chi2 / m, m, df_error)))
-        outside.append(bool(np.any(((fit.coded <= low + 1e-6) & (low > -1.0 + 1e-9))
-                                   | ((fit.coded >= high - 1e-6) & (high < 1.0 - 1e-9)))))
+        outside.append(pinned)
     rejected = holm(p_values, alpha)[0] if p_values else np.zeros(0, bool)
     return HoldOut(tuple(tested), tuple(p_values),
                    tuple(bool(r or o) for r, o in zip(rejected, outside, strict=True)),

@@ -331,6 +331,11 @@ def test_a_condition_whose_others_cannot_place_the_parameter_is_not_tested():
     predictions, measured, se = hold_out_case([0.2, 0.0], [0.1, 0.1])
     pair = hold_out(HOLD_OUT_DESIGN, predictions, measured, se, ["A"], ["a", "b"], 30, 0.05)
     assert pair.tested == () and pair.untestable == ("a", "b") and pair.passed
+    # others that barely move with it (a 95 % spread wider than the range) place nothing
+    predictions, measured, se = hold_out_case([0.2, 0.002, 0.002], [0.1, 0.0, 0.0])
+    barely = hold_out(HOLD_OUT_DESIGN, predictions, measured, se, ["A"], ["a", "b", "c"],
+                      30, 0.05)
+    assert "a" in barely.untestable and "a" not in barely.tested
 
 
 def test_a_hold_out_calibration_that_leaves_the_refinement_window_is_rejected():
