@@ -42,7 +42,7 @@ def granular_rounds(rounds: int = ROUNDS) -> dict:
             return {"error": str(error)}
         if peer is None:
             return {}
-        ours.append(peer_rate("granular", 1))
+        ours.append(peer_rate("granular", 1)[0])
         theirs.append(peer["particle_steps_per_s"])
     ratios = [a / b for a, b in zip(ours, theirs, strict=True)]
     return {"bondcal_1t": ours, "liggghts": theirs, "ratios": ratios,

@@ -77,6 +77,11 @@ def beam_scene() -> Scene:
     return scene
 
 
+# Each peer problem's scene and what its figure counts per step.
+PEER_SCENES = {"granular": (granular_scene, lambda scene: scene.n_particles),
+               "bonded_beam": (beam_scene, lambda scene: int(scene.bond_intact.sum()))}
+
+
 def bending_scene() -> Scene:
     """The standard bonded bending specimen at "paper" fidelity, ready to step."""
     spec = spec_for("three-point-bending", "paper")
@@ -112,22 +117,23 @@ def describe_run(label: str, run: dict) -> str:
             f"{'met' if run['quasi_static'] else 'NOT met'} in {run['attempts']} attempt(s)")
 
 
-def peer_rate(problem: str, threads: int) -> float:
-    """The peers' figure of ``problem`` (particle-steps/s or intact bond-updates/s) for
-    dem_core on ``threads`` threads: the median over REPEATS fresh scenes of the timed
-    steps after the warm-up, as the peers are timed."""
+def peer_rate(problem: str, threads: int) -> tuple[float, int]:
+    """The peers' figure of ``problem`` for dem_core on ``threads`` threads, and the items it
+    counts (particles, or intact bonds after the timed steps): the median over REPEATS fresh
+    scenes of the timed steps after the warm-up, as the peers are timed."""
     numba.set_num_threads(threads)
     warmup, timed = PEER_STEPS[problem]
+    make_scene, count = PEER_SCENES[problem]
     rates = []
     for _ in range(REPEATS):
-        scene = granular_scene() if problem == "granular" else beam_scene()
+        scene = make_scene()
         scene.run(warmup)
         start = time.perf_counter()
         scene.run(timed)
         elapsed = time.perf_counter() - start
-        items = scene.n_particles if problem == "granular" else int(scene.bond_intact.sum())
+        items = count(scene)
         rates.append(items * timed / elapsed)
-    return statistics.median(rates)
+    return statistics.median(rates), items
 
 
 def _rate(scene: Scene, steps: int, items: int, threads: int) -> float:
@@ -164,11 +170,11 @@ def run_bench() -> dict:
         "bond_updates_per_s_2t": _rate(bending, 200, bending.n_bonds, min(2, threads)),
     }
     result["memory_bytes_per_particle"] = bending.memory_bytes() / bending.n_particles
-    result["beam"] = {"bonds": beam_scene().n_bonds,
-                      "bond_updates_per_s_1t": peer_rate("bonded_beam", 1)}
-    result["granular"] = {"particles": granular_scene().n_particles,
-                          "particle_steps_per_s_1t": peer_rate("granular", 1),
-                          "particle_steps_per_s_2t": peer_rate("granular", min(2, threads))}
+    beam_rate, bonds = peer_rate("bonded_beam", 1)
+    result["beam"] = {"bonds": bonds, "bond_updates_per_s_1t": beam_rate}
+    granular_rate, particles = peer_rate("granular", 1)
+    result["granular"] = {"particles": particles, "particle_steps_per_s_1t": granular_rate,
+                          "particle_steps_per_s_2t": peer_rate("granular", min(2, threads))[0]}
     numba.set_num_threads(threads)
     result["warm_start_s"] = warm_start_s()
     result["paper_run"] = {f"{n}t": paper_run(n) for n in sorted({1, min(2, threads)})}

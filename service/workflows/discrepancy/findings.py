@@ -6,6 +6,7 @@ import math
 
 from scipy import stats
 
+from doe.discrepancy import HoldOut
 from service.workflows.discrepancy.catalogue import candidates_of
 from service.workflows.discrepancy.settings import DiscrepancySettings, parameter_change
 
@@ -133,8 +134,7 @@ def confirms(after: dict) -> bool:
 
 def hold_out_of(after: dict) -> dict:
     """A tested candidate's hold-out (none tested in one verified before it existed)."""
-    return after.get("hold_out") or {"tested": [], "p_values": [], "rejected": [],
-                                     "outside": [], "untestable": [], "passed": True}
+    return after.get("hold_out") or HoldOut((), (), (), (), ()).as_dict()
 
 
 def tested(found: dict, tests: list[dict], settings: DiscrepancySettings) -> dict:
@@ -192,7 +192,7 @@ def _tests_in_words(test: dict, settings: DiscrepancySettings) -> str:
              + f"; what is left against the error: p = {test['consistency_p']:.2g}"
              + (", consistent" if test["consistency_p"] > alpha else ", more than error"))
     held = test["hold_out"]
-    outside = held.get("outside") or [False] * len(held["tested"])
+    outside = held["outside"]
     missed = [c for c, r, o in zip(held["tested"], held["rejected"], outside, strict=True)
               if r and not o]
     left = [c for c, o in zip(held["tested"], outside, strict=True) if o]
